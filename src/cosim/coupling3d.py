@@ -111,14 +111,19 @@ class Interaction3D:
         self.h = 1e-3  # m: path step of the irregularity's central difference
 
     def irregularity(self, x) -> RailIrregularity:
-        """Irregularity at x with its rates along the path (central differences over ±1 mm)."""
+        """Irregularity at x with its rates along the path (central differences over ±1 mm).
+
+        One call of the irregularity at the three positions stacked, (3n,) = (x, x + h, x − h)
+        with the rolled distances alike: entry i is wheelset i mod n (the callable acts per
+        position; one with per-wheelset defects tells the copies apart by i mod n)."""
+        x = np.asarray(x, dtype=float)
+        n, h = x.shape[0], self.h
         s = x - self.x0
-        eta, lat = self._irr(x, s)
-        ep, lp = self._irr(x + self.h, s + self.h)
-        em, lm = self._irr(x - self.h, s - self.h)
-        k = self.V / (2 * self.h)
-        return RailIrregularity(np.asarray(eta, float), np.asarray(lat, float),
-                                k * (np.asarray(ep) - em), k * (np.asarray(lp) - lm))
+        eta, lat = self._irr(np.concatenate([x, x + h, x - h]), np.concatenate([s, s + h, s - h]))
+        eta, lat = np.asarray(eta, float), np.asarray(lat, float)
+        k = self.V / (2 * h)
+        return RailIrregularity(eta[:n], lat[:n], k * (eta[n:2 * n] - eta[2 * n:]),
+                                k * (lat[n:2 * n] - lat[2 * n:]))
 
     def step_vehicles(self, t, dt, wrench):
         self.system.step_vehicles(t, dt, wrench)

@@ -98,8 +98,17 @@ def irregularity3d(sc: Scenario, n: int, run_range, wheel_radius, warnings, prob
         return None
 
     def rails(x, s):
-        r = irr.at_wheels(x, s)
-        return (np.column_stack([r.eta_left, r.eta_right]), np.column_stack([r.y_left, r.y_right]))
+        """(eta, lat) (m, 2) at m = k·n positions, entry i for wheelset i mod n (k copies of
+        the train stacked, as Interaction3D.irregularity asks for x and x ± h at once)."""
+        x = np.asarray(x, dtype=float)
+        k = x.shape[0] // n
+        # (n, k): a wheelset's defects are indexed along the first axis; contiguous inputs
+        # take the same floating-point paths as one copy at a time
+        r = irr.at_wheels(np.ascontiguousarray(x.reshape(k, n).T),
+                          np.ascontiguousarray(np.reshape(s, (k, n)).T))
+        out = np.empty((2, k, n, 2))  # (eta | lat, copy, wheelset, side)
+        out[0, ..., 0], out[0, ..., 1], out[1, ..., 0], out[1, ..., 1] = (a.T for a in r)
+        return out[0].reshape(k * n, 2), out[1].reshape(k * n, 2)
     return rails
 
 
@@ -324,7 +333,10 @@ def _faded_lateral(irr, run_in: float):
 
     def f(x, s):
         eta, lat = irr(x, s)
-        return eta, lat * np.clip(np.asarray(s) / run_in, 0.0, 1.0)[:, None]
+        s = np.asarray(s)
+        if s.min() >= run_in:  # faded in: the factor is 1 (most of the run)
+            return eta, lat
+        return eta, lat * np.clip(s / run_in, 0.0, 1.0)[:, None]
     return f
 
 

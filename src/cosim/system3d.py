@@ -44,14 +44,42 @@ class Car3D:
     pose_out: Port = None
     bodies: Port | None = None
     body_names: list[str] = field(default_factory=list)
+    reads: Port = None          # the pose, then the bodies: one fmi2GetReal a recorded step
+    along: bool = True          # read the bodies along with the next pose (Recorder3D sets it)
+    _along: tuple = (-1, None)  # (slave version, body values) read along with the pose
+    span: slice | np.ndarray = None  # the wheelsets as a slice when consecutive (the usual case)
 
     def __post_init__(self):
-        ws = [f"wheelset[{i}]" for i in range(1, len(self.wheelsets) + 1)]
+        n = len(self.wheelsets)
+        w0 = int(self.wheelsets[0]) if n else 0
+        consecutive = np.array_equal(self.wheelsets, np.arange(w0, w0 + n))
+        self.span = slice(w0, w0 + n) if consecutive else np.asarray(self.wheelsets)
+        ws = [f"wheelset[{i}]" for i in range(1, n + 1)]
         self.wrench_in = self.slave.port([self.names(f"{w}.{q}") for q in WRENCH for w in ws])
         self.pose_out = self.slave.port([self.names(f"{w}.{q}") for q in POSE for w in ws])
         self.body_names = [b for b in BODY_OUTPUTS_3D if self.slave.has(self.names(b))]
         if self.body_names:
             self.bodies = self.slave.port([self.names(b) for b in self.body_names])
+        self.reads = self.slave.port([self.names(f"{w}.{q}") for q in POSE for w in ws]
+                                     + [self.names(b) for b in self.body_names])
+
+    def pose(self) -> np.ndarray:
+        """(len(POSE), n_car) wheelset outputs (a view); the body outputs come along when
+        `along` is set, kept for `body_values` while the FMU's outputs cannot have changed."""
+        k = len(POSE) * len(self.wheelsets)
+        if self.along and self.bodies is not None:
+            values = self.slave.get(self.reads)
+            self._along = (getattr(self.slave, "version", None), values[k:].copy())
+        else:
+            values = self.slave.get(self.pose_out)
+        return values[:k].reshape(len(POSE), -1)
+
+    def body_values(self) -> np.ndarray:
+        """The body outputs now (as read along with the pose, or read again)."""
+        version, values = self._along
+        if version is not None and version == getattr(self.slave, "version", None):
+            return values
+        return self.slave.get(self.bodies)
 
     def _wheel_names(self, q: str) -> list[str]:
         return [self.names(f"wheel[{i}].{s}.{q}") for i in range(1, len(self.wheelsets) + 1)
@@ -87,6 +115,9 @@ class Track3D:
     rail_out: Port = None
     prediction_out: Port | None = None
     monitors: Port | None = None
+    reads: Port = None          # the rail, then the monitors: one fmi2GetReal a recorded step
+    along: bool = True          # read the monitors along with the next rail (Recorder3D sets it)
+    _along: tuple = (-1, None)  # (slave version, monitor values) read along with the rail
 
     def __post_init__(self):
         slots = range(1, self.n + 1)
@@ -98,6 +129,7 @@ class Track3D:
             return [f"contact[{k}].{s}.{q}" for q in qs for s in SIDE_NAMES for k in slots]
 
         self.loads_in = self.slave.port(names(("x", "e", "F", "Fy")))
+        self._loads = np.empty((4, 2, self.n))  # (x, e, F, Fy) per rail and slot, as loads_in
         self.rail_out = self.slave.port(names(RAIL))
         blocks = [f"contact[{k}].{s}.{b}[{j}]" for s in SIDE_NAMES for b in BLOCKS
                   for k in slots for j in slots]
@@ -105,6 +137,31 @@ class Track3D:
         self.prediction_out = self.slave.port(wanted) if all(map(self.slave.has, wanted)) else None
         if self.monitor_names:
             self.monitors = self.slave.port(self.monitor_names)
+        self.reads = self.slave.port(names(RAIL) + list(self.monitor_names))
+
+    def set_loads(self, x, e, F, Fy) -> None:
+        """Positions x (n,) and per-wheel e, F, Fy (n, 2) onto the contact slots."""
+        buf = self._loads
+        buf[0] = x  # both rails' slot k at wheelset k
+        buf[1], buf[2], buf[3] = e.T, F.T, Fy.T
+        self.slave.set(self.loads_in, buf.ravel())
+
+    def rail(self) -> np.ndarray:
+        """(len(RAIL), 2, n) rail outputs (a view); the monitors come along (see Car3D.pose)."""
+        k = len(RAIL) * 2 * self.n
+        if self.along and self.monitors is not None:
+            values = self.slave.get(self.reads)
+            self._along = (getattr(self.slave, "version", None), values[k:].copy())
+        else:
+            values = self.slave.get(self.rail_out)
+        return values[:k].reshape(len(RAIL), 2, self.n)
+
+    def monitor_values(self) -> np.ndarray:
+        """The monitor outputs now (as read along with the rail, or read again)."""
+        version, values = self._along
+        if version is not None and version == getattr(self.slave, "version", None):
+            return values
+        return self.slave.get(self.monitors)
 
 
 @dataclass
@@ -140,28 +197,35 @@ class System3D:
     # --- vehicle side -------------------------------------------------------------------
     def step_vehicles(self, t, dt, wrench) -> None:
         for car in self.cars:
-            car.slave.set(car.wrench_in, wrench[car.wheelsets].T.ravel())
+            car.slave.set(car.wrench_in, wrench[car.span].T.ravel())
             car.slave.do_step(t, dt)
 
     def wheelsets(self) -> tuple[np.ndarray, Wheelsets]:
-        out = np.empty((len(POSE), self.n))
-        for car in self.cars:
-            out[:, car.wheelsets] = car.slave.get(car.pose_out).reshape(len(POSE), -1)
+        if len(self.cars) == 1 and self.cars[0].span == slice(0, self.n):  # the train's
+            out = self.cars[0].pose().copy()
+        else:
+            out = np.empty((len(POSE), self.n))
+            for car in self.cars:
+                out[:, car.span] = car.pose()
         return out[0], Wheelsets(*out[1:])
+
+    def record_next(self, recorded: bool) -> None:
+        """Whether the next step is recorded: the recorded outputs (bodies, monitors) are then
+        read along with the coupling's, else not at all (Recorder3D calls it)."""
+        for car in self.cars:
+            car.along = recorded
+        self.track.along = recorded
 
     # --- track side ---------------------------------------------------------------------
     def set_rail_loads(self, x, e, F, Fy) -> None:
         self._e = np.array(e, dtype=float)  # the positions the responses are computed at
-        x2 = np.column_stack([x, x])
-        self.track.slave.set(self.track.loads_in,
-                             np.concatenate([a.T.ravel() for a in (x2, e, F, Fy)]))
+        self.track.set_loads(x, self._e, F, Fy)
 
     def step_track(self, t, dt) -> None:
         self.track.slave.do_step(t, dt)
 
     def rail(self) -> Rails:
-        values = self.track.slave.get(self.track.rail_out).reshape(len(RAIL), 2, self.n)
-        z, v, y, vy, roll, vroll = (values[q].T.copy() for q in range(len(RAIL)))
+        z, v, y, vy, roll, vroll = np.ascontiguousarray(self.track.rail().transpose(0, 2, 1))
         return Rails(z, v, y, vy, roll, vroll, self._e)
 
     def predict_rail(self) -> Prediction | None:
@@ -172,9 +236,11 @@ class System3D:
         n = self.n
         values = self.track.slave.get(port)
         free = values[: 4 * 2 * n].reshape(4, 2, n)
-        blocks = values[4 * 2 * n: -1].reshape(2, 4, n, n)
-        C = np.block([[blocks[:, 0], blocks[:, 1]], [blocks[:, 2], blocks[:, 3]]])
-        z, y, v, vy = (free[q].T.copy() for q in range(4))
+        blocks = values[4 * 2 * n: -1].reshape(2, 4, n, n)  # (rail, czz czy cyz cyy, k, j)
+        C = np.empty((2, 2 * n, 2 * n))
+        C[:, :n, :n], C[:, :n, n:] = blocks[:, 0], blocks[:, 1]
+        C[:, n:, :n], C[:, n:, n:] = blocks[:, 2], blocks[:, 3]
+        z, y, v, vy = np.ascontiguousarray(free.transpose(0, 2, 1))
         return Prediction(Rails(z, v, y, vy), C, values[-1] * C)
 
     # --- initialization (execution3d.initialize3d) --------------------------------------
@@ -214,7 +280,7 @@ WHEEL_CHANNELS = (  # (suffix, unit, value from the exchange (n, 2))
     ("shift", "m", lambda ex: ex.forces.shift),
     ("rail.z", "m", lambda ex: ex.rails.z),
     ("rail.y", "m", lambda ex: ex.rails.y),
-    ("rail.roll", "rad", lambda ex: np.broadcast_to(ex.rails.roll, ex.rails.z.shape)),
+    ("rail.roll", "rad", lambda ex: ex.rails.roll),  # a float for a track without roll
     ("eta", "m", lambda ex: ex.irr.eta),
     ("lat", "m", lambda ex: ex.irr.lat),
 )
@@ -233,7 +299,12 @@ BODY_UNITS_3D = {b: "m/s2" for b in BODY_OUTPUTS_3D}
 @dataclass
 class Recorder3D(Recorder):
     """Every `every`-th communication point of the 3D run; channel names per car:
-    `car1.wheel[i].left.Q`, `car1.wheelset[i].y`, `car1.carbody.ay`, `monitor[m]...`."""
+    `car1.wheel[i].left.Q`, `car1.wheelset[i].y`, `car1.carbody.ay`, `monitor[m]...`.
+
+    A row is written through views planned once: the wheel block (channel, wheelset, side),
+    the wheelset block (channel, wheelset), the bodies and monitors read along with the
+    coupling's outputs (one fmi2GetReal per instance and recorded step); the values only a
+    record needs (Y/Q, gauge widening) are computed for the recorded steps only."""
 
     system: System3D
 
@@ -249,6 +320,24 @@ class Recorder3D(Recorder):
                 self.names.append(f"{car}.wheelset[{i}].{suffix}")
                 self.units.append(unit)
 
+    def __post_init__(self):
+        super().__post_init__()
+        n, cars = self.system.n, self.system.cars
+        order = np.concatenate([c.wheelsets for c in cars]) if cars else np.arange(n)
+        # the channels' wheelset order (car by car) as an index into the train's arrays
+        self._order = None if np.array_equal(order, np.arange(n)) else order
+        w, s = len(WHEEL_CHANNELS) * 2 * n, len(WHEELSET_CHANNELS) * n
+        self._blocks = (slice(0, w), (len(WHEEL_CHANNELS), n, 2), slice(w, w + s),
+                        (len(WHEELSET_CHANNELS), n))
+        col, self._bodies = w + s, []
+        for car in cars:
+            if car.bodies is not None:
+                self._bodies.append((car, slice(col, col + len(car.body_names))))
+                col += len(car.body_names)
+        self._monitors = slice(col, col + len(self.system.track.monitor_names))
+        self._reading = self.every == 1 and self.n_points > 1  # is step 1 recorded?
+        self.system.record_next(self._reading)
+
     @staticmethod
     def _body_unit(body: str) -> str:
         return BODY_UNITS_3D[body]
@@ -261,26 +350,26 @@ class Recorder3D(Recorder):
         return [(c.name, i) for c in self.system.cars for i in range(1, len(c.wheelsets) + 1)]
 
     def observe(self, n: int, t: float, ex, iterations: int = 1) -> None:
-        if n % self.every or self.count >= self.n_points:
-            return
-        row = self.rows[self.count]
-        col = 0
-        for _, _, value in WHEEL_CHANNELS:
-            v = np.ravel(value(ex))
-            row[col:col + v.size] = v
-            col += v.size
-        for _, _, value in WHEELSET_CHANNELS:
-            v = value(ex)
-            row[col:col + v.size] = v
-            col += v.size
-        for car in self.system.cars:
-            if car.bodies is not None:
-                v = car.slave.get(car.bodies)
-                row[col:col + v.size] = v
-                col += v.size
+        recorded = n % self.every == 0 and self.count < self.n_points
+        if recorded:
+            self._write(self.rows[self.count], n, ex, iterations)
+            self.time[self.count] = t
+            self.count += 1
+        following = (n + 1) % self.every == 0 and self.count < self.n_points
+        if following != self._reading:  # step n + 1 reads the recorded outputs along, or not
+            self._reading = following
+            self.system.record_next(following)
+
+    def _write(self, row, n, ex, iterations) -> None:
+        wheel, wheel_shape, wheelset, wheelset_shape = self._blocks
+        W, S, order = row[wheel].reshape(wheel_shape), row[wheelset].reshape(wheelset_shape), \
+            self._order
+        for q, (_, _, value) in enumerate(WHEEL_CHANNELS):
+            W[q] = value(ex) if order is None else np.broadcast_to(value(ex), W[q].shape)[order]
+        for q, (_, _, value) in enumerate(WHEELSET_CHANNELS):
+            S[q] = value(ex) if order is None else value(ex)[order]
+        for car, cols in self._bodies:
+            row[cols] = car.body_values()
         if self.system.track.monitors is not None:
-            v = self.system.track.slave.get(self.system.track.monitors)
-            row[col:col + v.size] = v
+            row[self._monitors] = self.system.track.monitor_values()
         row[-1] = iterations if n > 0 else 0
-        self.time[self.count] = t
-        self.count += 1

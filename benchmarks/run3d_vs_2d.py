@@ -1,15 +1,18 @@
 """The whole 3D run against the 2D run per macro step on the same case (issue 9: at most 3x).
 
-    python benchmarks/run3d_vs_2d.py [--distance M] [--repeat N]
+    python benchmarks/run3d_vs_2d.py [--distance M] [--repeat N] [--warm-up STEPS]
 
 The default scenario (one car at 350 km/h on 200 m of slab track, its irregularity, dt of the
 scenario) run in 2D and with `simulation.model = "3d"` (the 2D irregularity on both rails),
 both through the FMUs in this process. Per model: microseconds per macro step of the master's
-loop (execution.run_loop) from the difference of two travels (2 m and 2 m + distance), so the
-set-up, the static start and one-off work inside the first steps (the 3D vehicle's stability
-check) drop out; and the split of a step into the vehicle FMU step, the track prediction, the
-master's contact solve (3D: and the contact law's evaluations inside it) and the track step
-(timers around the master's calls, differenced likewise). Fastest of --repeat pairs. The shared
+loop (execution.run_loop), the mean over the steps after the first --warm-up of a travel of
+--distance m: a timer snapshot at the start of every scheme step, so the set-up, the static
+start and the one-off work of the first steps (the 3D vehicle's stability check: 0.3-0.8 s in
+its first step, which made a difference of two travels noise of several hundred us a step)
+drop out. The split of a step: the vehicle FMU step, the track prediction, the master's
+contact solve (3D: and the contact law's evaluations, those of the exchange included), the track step, the exchange
+evaluation after it (timers around the master's calls), and the rest of the loop with its
+irregularity, recording and divergence check. Fastest of --repeat travels. The shared
 machine's load average is printed: other jobs make the absolute numbers drift, the ratio less.
 benchmarks/step3d.py (the master-3D helper's) times whole runs including the set-up.
 """
@@ -26,6 +29,7 @@ from cosim import coupling, execution
 from cosim.master import prepare, run_scenario
 
 TOTAL: dict = defaultdict(float)
+SNAPSHOTS: list = []  # (time, copy of TOTAL) at the start of each scheme step
 
 
 def _wrap(owner, attr: str, label: str) -> None:
@@ -42,72 +46,100 @@ def _wrap(owner, attr: str, label: str) -> None:
     setattr(owner, attr, timed)
 
 
-def instrument() -> None:
-    """Timers on the loop and on the master's calls of both models (labels shared: a 2D and
-    a 3D run report the same parts)."""
-    from cosim import contact3d, coupling3d, system3d
+def _mark(cls) -> None:
+    """Snapshot the timers when a step of scheme class `cls` starts."""
+    fn = cls.advance
 
-    _wrap(execution, "run_loop", "loop")
-    if hasattr(master, "run_loop"):  # imported by name at the top of master.py
-        _wrap(master, "run_loop", "loop")
+    def advance(*a, **k):
+        SNAPSHOTS.append((time.perf_counter(), dict(TOTAL)))
+        return fn(*a, **k)
+
+    cls.advance = advance
+
+
+def _schemes(base) -> list:
+    out = []
+    for cls in base.__subclasses__():
+        out += ([cls] if "advance" in cls.__dict__ else []) + _schemes(cls)
+    return out
+
+
+def instrument() -> None:
+    """Timers on the master's calls of both models (labels shared: a 2D and a 3D run report
+    the same parts) and a snapshot at each scheme step."""
+    from cosim import contact3d, coupling3d, execution3d, observer, system3d
+
     _wrap(coupling.Interaction, "step_vehicles", "vehicle step")
     _wrap(master.System, "predict_rail", "track prediction")
     _wrap(coupling, "solve_contact", "master contact solve")
     _wrap(coupling.Interaction, "step_track", "track step")
+    _wrap(coupling.Interaction, "exchange", "exchange evaluation")
+    _wrap(coupling.Interaction, "eta", "  irregularity")
+    _wrap(observer.Recorder, "observe", "  recording")
+    _wrap(execution, "check_state", "  divergence check")
     _wrap(coupling3d.Interaction3D, "step_vehicles", "vehicle step")
     _wrap(system3d.System3D, "predict_rail", "track prediction")
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
     _wrap(contact3d.WheelRailContact, "evaluate", "  contact law evaluations")
     _wrap(coupling3d.Interaction3D, "step_track", "track step")
+    _wrap(coupling3d.Interaction3D, "exchange", "exchange evaluation")
+    _wrap(coupling3d.Interaction3D, "irregularity", "  irregularity")
+    _wrap(system3d.Recorder3D, "observe", "  recording")
+    _wrap(execution3d, "check_state3d", "  divergence check")
+    for cls in _schemes(coupling.CouplingScheme) + _schemes(coupling3d.CouplingScheme3D):
+        _mark(cls)
 
 
 PARTS = ["vehicle step", "track prediction", "master contact solve",
-         "  contact law evaluations", "track step"]
+         "  contact law evaluations", "track step", "exchange evaluation"]
+REST = ["  irregularity", "  recording", "  divergence check"]
 
 
-def travel(model: str, distance: float) -> tuple[int, dict]:
-    """Steps and the timers' seconds of one run over `distance` m."""
+def travel(model: str, distance: float, warm_up: int = 0) -> dict:
+    """us per macro step of the loop ("loop") and of the timed parts: the mean over the steps
+    of a run over `distance` m after the first `warm_up`."""
     plan = prepare(None, {"simulation": {"model": model, "distance": distance},
                           "output": {"plots": False, "hdf5": False}})
     TOTAL.clear()
+    SNAPSHOTS.clear()
     with tempfile.TemporaryDirectory() as out:
-        outcome = run_scenario(plan, out, write=True)
-    return outcome.summary["steps"], dict(TOTAL)
+        run_scenario(plan, out, write=True)
+    (t0, a), (t1, b) = SNAPSHOTS[warm_up], SNAPSHOTS[-1]  # the last step's start: complete steps
+    steps = len(SNAPSHOTS) - 1 - warm_up
+    us = {k: (b[k] - a.get(k, 0.0)) / steps * 1e6 for k in b}
+    us["loop"] = (t1 - t0) / steps * 1e6
+    return us
 
 
-def per_step(model: str, distance: float, repeat: int) -> dict:
-    """us per macro step of the loop and its parts (difference of two travels, fastest)."""
-    best = None
-    for _ in range(repeat):
-        n1, t1 = travel(model, 2.0)
-        n2, t2 = travel(model, 2.0 + distance)
-        us = {k: (t2.get(k, 0.0) - t1.get(k, 0.0)) / (n2 - n1) * 1e6 for k in t2}
-        if best is None or us["loop"] < best["loop"]:
-            best = us
-    return best
+def per_step(model: str, distance: float, repeat: int, warm_up: int) -> dict:
+    """us per macro step of the loop and its parts (fastest of `repeat` travels)."""
+    runs = [travel(model, distance, warm_up) for _ in range(repeat)]
+    return min(runs, key=lambda us: us["loop"])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--distance", type=float, default=5.0, help="m between the two travels")
+    ap.add_argument("--distance", type=float, default=5.0, help="m travelled per timed run")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--warm-up", type=int, default=20, help="first steps left out")
     args = ap.parse_args()
     instrument()
     travel("2d", 0.5)  # build the FMUs and warm the caches outside the timing
     travel("3d", 0.5)
     load = os.getloadavg()[0]
-    res = {m: per_step(m, args.distance, args.repeat) for m in ("2d", "3d")}
-    print(f"default scenario, us per macro step (difference of travels of 2 and "
-          f"{2 + args.distance:g} m; load average {load:.2f} -> {os.getloadavg()[0]:.2f}):")
-    print(f"  {'':26s} {'2D':>8s} {'3D':>8s} {'3D/2D':>7s}")
-    for key in ["loop"] + PARTS:
-        a, b = res["2d"].get(key, 0.0), res["3d"].get(key, 0.0)
-        label = "whole macro step" if key == "loop" else key
-        ratio = f"{b / a:7.2f}" if a > 0 else "       "
-        print(f"  {label:26s} {a:8.0f} {b:8.0f} {ratio}")
+    res = {m: per_step(m, args.distance, args.repeat, args.warm_up) for m in ("2d", "3d")}
+    print(f"default scenario, us per macro step (mean over a travel of {args.distance:g} m after "
+          f"its first {args.warm_up} steps; load average {load:.2f} -> {os.getloadavg()[0]:.2f}):")
+    print(f"  {'':38s} {'2D':>8s} {'3D':>8s} {'3D/2D':>7s}")
     rest = {m: res[m]["loop"] - sum(res[m].get(k, 0.0) for k in PARTS if not k.startswith(" "))
             for m in res}
-    print(f"  {'rest (irregularity, recording, checks)':26s} {rest['2d']:8.0f} {rest['3d']:8.0f}")
+    rows = [("whole macro step", "loop")] + [(k, k) for k in PARTS] + \
+        [("rest (irregularity, recording, checks)", None)] + [(k, k) for k in REST]
+    for label, key in rows:
+        a, b = (rest["2d"], rest["3d"]) if key is None else \
+            (res["2d"].get(key, 0.0), res["3d"].get(key, 0.0))
+        ratio = f"{b / a:7.2f}" if a > 0 else "       "
+        print(f"  {label:38s} {a:8.0f} {b:8.0f} {ratio}")
 
 
 if __name__ == "__main__":

@@ -270,6 +270,8 @@ class _NamedSlave:
     def __init__(self):
         self.getters, self.setters = {}, {}
         self.mode = "instantiated"
+        self.version = 0  # as Slave.version: bumped by every call after which outputs may differ
+        self.reads = []   # the names of every get, call by call
 
     def has(self, name):
         return name in self.getters or name in self.setters
@@ -278,16 +280,19 @@ class _NamedSlave:
         return list(names)
 
     def get(self, port):
+        self.reads.append(list(port))
         return np.array([self.getters[n]() for n in port])
 
     def get_real(self, names):
         return self.get(names)
 
     def set(self, port, values):
+        self.version += 1
         for n, v in zip(port, np.ravel(values)):
             self.setters[n](float(v))
 
     def set_values(self, values):
+        self.version += 1
         for n, v in values.items():
             self.setters[n](v)
 
@@ -298,6 +303,7 @@ class _NamedSlave:
         self.mode = "init"
 
     def exit_initialization(self):
+        self.version += 1
         self.mode = "step"
         self.on_exit()
 
@@ -338,6 +344,7 @@ class FakeVehicleSlave(_NamedSlave):
         self.v.start(self.z_init, self.v_init)
 
     def do_step(self, t, dt):
+        self.version += 1
         self.v.step(dt, self.wrench)
         self.t = t + dt
 
@@ -380,10 +387,12 @@ class FakeTrackSlave(_NamedSlave):
         self.tr.static()
 
     def do_step(self, t, dt):
+        self.version += 1
         self.tr.step(dt)
 
     def save_state(self):
         self.tr.save_state()
 
     def restore_state(self):
+        self.version += 1
         self.tr.restore_state()

@@ -96,19 +96,22 @@ def irregularity3d(sc: Scenario, n: int, run_range, wheel_radius, warnings, prob
                                  step_travel=sc["train"]["speed"] * sim["dt"], model="3d")
     if irr is None:
         return None
+    defects = bool(irr.wheel_terms)  # per-wheelset terms: the copies are told apart
 
     def rails(x, s):
         """(eta, lat) (m, 2) at m = k·n positions, entry i for wheelset i mod n (k copies of
         the train stacked, as Interaction3D.irregularity asks for x and x ± h at once)."""
-        x = np.asarray(x, dtype=float)
-        k = x.shape[0] // n
-        # (n, k): a wheelset's defects are indexed along the first axis; contiguous inputs
-        # take the same floating-point paths as one copy at a time
-        r = irr.at_wheels(np.ascontiguousarray(x.reshape(k, n).T),
-                          np.ascontiguousarray(np.reshape(s, (k, n)).T))
-        out = np.empty((2, k, n, 2))  # (eta | lat, copy, wheelset, side)
-        out[0, ..., 0], out[0, ..., 1], out[1, ..., 0], out[1, ..., 1] = (a.T for a in r)
-        return out[0].reshape(k * n, 2), out[1].reshape(k * n, 2)
+        x, s = np.asarray(x, dtype=float), np.asarray(s, dtype=float)
+        m = x.shape[0]
+        if defects:  # (n, k): a wheelset's defects are indexed along the first axis; the
+            k = m // n  # contiguous copies take the floating-point paths of one copy at a time
+            r = [a.T.ravel() for a in irr.at_wheels(np.ascontiguousarray(x.reshape(k, n).T),
+                                                    np.ascontiguousarray(s.reshape(k, n).T))]
+        else:  # every term acts per position
+            r = irr.at_wheels(x, s)
+        out = np.empty((2, m, 2))  # (eta | lat, position, side)
+        out[0, :, 0], out[0, :, 1], out[1, :, 0], out[1, :, 1] = r
+        return out[0], out[1]
     return rails
 
 

@@ -125,7 +125,8 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     train, track, sim = sc["train"], sc["track"], sc["simulation"]
     if sc.missing or sc.too_big:
         raise ScenarioError(problems, sc.source)
-    n = train["cars"] * 4
+    per_car = train["wheels"]  # wheelsets per car (the half model's wheels per car)
+    n = train["cars"] * per_car
     vpath = sc.path(train["fmu"]) if train["fmu"] else build_fmu("vehicle3d")
     tpath = sc.path(track["fmu"]) if track["fmu"] else \
         build_fmu("track3d", n_contacts=max(16, n), n_monitors=max(8, len(track["monitors"])))
@@ -135,6 +136,9 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     contract = _contract(vfmu, "vehicle3d", "train.fmu" if train["fmu"] else "built-in vehicle3d FMU",
                          train["map"] or None) + \
         _contract(tfmu, "track3d", "track.fmu" if track["fmu"] else "built-in track3d FMU", None)
+    if not contract:
+        contract = _wheelset_problems(vfmu, per_car, "train.fmu" if train["fmu"] else
+                                      "the built-in vehicle3d FMU", train["map"] or None)
     problems += contract
     if contract:  # the probes below need the contract's names
         raise ScenarioError(problems, sc.source)
@@ -220,6 +224,27 @@ def _contract(fmu, role: str, where: str, name_map) -> list[str]:
     return [f"{where}: {p}" for p in check_model_description(fmu.model_description, role, name_map)]
 
 
+def _wheelset_problems(fmu, per_car: int, where: str, name_map) -> list[str]:
+    """The vehicle FMU must have the contract's variables of wheelsets 1..train.wheels, and no
+    more wheelsets (one without contact would fall): problems naming the missing variables."""
+    from .check import detect_slots, fmu_name
+    from .interface import VEHICLE_3D
+
+    names = {v.name for v in fmu.model_description.modelVariables}
+    has = detect_slots(names, VEHICLE_3D, name_map)
+    missing = [fmu_name(v.name, b, name_map) for v in VEHICLE_3D if v.required and "{i}" in v.name
+               for b in v.bindings(per_car)]
+    missing = [m for m in missing if m not in names]
+    if missing:
+        return [f"train.wheels = {per_car}: {where} has {has} wheelsets; it lacks "
+                f"{', '.join(missing)} (set train.wheels = {has}, or map the names in [train.map])"]
+    if has > per_car:
+        return [f"train.wheels = {per_car}: {where} has {has} wheelsets "
+                f"({fmu_name('wheelset[{i}].x', has, name_map)} ...): each needs its contact, "
+                f"set train.wheels = {has}"]
+    return []
+
+
 def _has(fmu, name: str) -> bool:
     return any(v.name == name for v in fmu.model_description.modelVariables)
 
@@ -256,7 +281,8 @@ def instantiate3d(plan: Plan3D, stack: ExitStack):
     for c in range(sc["train"]["cars"]):
         slave = stack.enter_context(Slave(vfmu, f"car{c + 1}"))
         _set(slave, vehicle_values(sc, names, c, plan.x_start), "train.parameters")
-        cars.append(Car3D(f"car{c + 1}", slave, np.arange(4 * c, 4 * c + 4), names))
+        w = sc["train"]["wheels"]  # wheelsets per car
+        cars.append(Car3D(f"car{c + 1}", slave, np.arange(w * c, w * (c + 1)), names))
     tslave = stack.enter_context(Slave(tfmu, "track"))
     lateral = {f"lateral.{k}": v for k, v in sc["track"]["lateral"].items()}
     _set(tslave, {**track_values(sc), **lateral}, "track.parameters")

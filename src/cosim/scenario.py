@@ -197,7 +197,9 @@ TRAIN = Table([
     _k("x_start", float, None, "m", "position of the leading wheel at t = 0; default: "
        "`track.margin` + the train's length (+ `simulation.run_in` for a run-in start)",
        non_negative),
-    _k("wheels", int, 4, "", "wheels per car (third-party FMU)", at_least_one),
+    _k("wheels", int, 4, "", "wheelsets per car: the wheels on the one rail of the 2D half "
+       "model, the `wheelset[i]` of a 3D car; the vehicle FMU's own count (4 for the built-in "
+       "cars, a third-party FMU's may differ)", at_least_one),
     _k("force_scale", float, 1.0, "1", "third-party FMU: its force input = force_scale x "
        "the per-wheel contact force (2 for a per-wheelset model on the one-rail track)",
        positive),

@@ -101,6 +101,64 @@ def test_recorder_summary_and_plots(law, tmp_path):
     assert sorted(p.name for p in files) == sorted(PLOTS_3D)
 
 
+# --- the recorder reads the bodies and monitors along with the coupling's outputs --------------
+MONITORS = [f"monitor[1].{side}.rail.{q}" for side in ("left", "right") for q in ("z", "y")]
+
+
+class MonitoredTrackSlave(FakeTrackSlave):
+    """FakeTrackSlave with one monitor point: the rails at contact slot 1."""
+
+    def __init__(self, track, dt):
+        super().__init__(track, dt)
+        for name in MONITORS:
+            s, q = (0 if ".left." in name else 1), name[-1]
+            self.getters[name] = lambda s=s, q=q: getattr(self.tr.response(), q)[0, s]
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_recorded_outputs_are_read_along_once_per_recorded_step(law, every):
+    vehicle = FakeVehicleSlave(FakeVehicle3D(4, V=V), DT)
+    track = MonitoredTrackSlave(FakeTrack3D(4), DT)
+    system = System3D([Car3D("car1", vehicle, np.arange(4))], Track3D(track, 4, MONITORS))
+    io = Interaction3D(system, law, irr, V, np.zeros(4))
+    now = initialize3d(io, static=True)
+    n_steps = 30
+    rec = Recorder3D(system, n_steps // every + 1, every)
+    fresh = []
+
+    class Fresh:  # after the recorder: what a separate read would give at this point
+        def observe(self, n, t, ex, iterations=1):
+            if n % every == 0:
+                fresh.append(np.concatenate([[vehicle.getters[f"carbody.{b}"]() for b in ("a", "ay")],
+                                             [track.getters[m]() for m in MONITORS]]))
+
+    reads = []
+
+    class Reads:  # the gets of each step (the observers read nothing themselves)
+        def observe(self, n, t, ex, iterations=1):
+            reads.append((n, vehicle.reads[:], track.reads[:]))
+            vehicle.reads.clear()
+            track.reads.clear()
+
+    vehicle.reads.clear()
+    track.reads.clear()
+    run_loop(io, make_scheme3d("exact"), now, DT, n_steps, [rec, Fresh(), Reads()], Limits(),
+             check=check_state3d)
+    assert rec.count == n_steps // every + 1
+    cols = [rec.names.index(f"car1.{b}") for b in rec.system.cars[0].body_names] + \
+        [rec.names.index(m) for m in MONITORS]
+    assert np.array_equal(rec.rows[:rec.count][:, cols], np.array(fresh))  # same values
+    bodies, monitors = set(system.cars[0].bodies), set(MONITORS)
+    for n, v, t in reads[1:]:
+        body_reads = [r for r in v if bodies & set(r)]
+        monitor_reads = [r for r in t if monitors & set(r)]
+        if n % every == 0:  # one get per instance, along with the pose resp. the rail
+            assert len(body_reads) == 1 and len(body_reads[0]) > len(bodies)
+            assert len(monitor_reads) == 1 and len(monitor_reads[0]) > len(monitors)
+        else:  # an unrecorded step reads no recorded-only output
+            assert body_reads == [] and monitor_reads == []
+
+
 def test_2d_irregularity_runs_in_3d_on_both_rails():
     sc = load_scenario(None, {"simulation": {"model": "3d"}})  # the default (2D) scenario
     problems, warnings = [], []

@@ -118,8 +118,9 @@ class Interaction3D:
         position; one with per-wheelset defects tells the copies apart by i mod n)."""
         x = np.asarray(x, dtype=float)
         n, h = x.shape[0], self.h
-        s = x - self.x0
-        eta, lat = self._irr(np.concatenate([x, x + h, x - h]), np.concatenate([s, s + h, s - h]))
+        copies = np.array([0.0, h, -h])  # x + (−h) is x − h exactly
+        eta, lat = self._irr(np.add.outer(copies, x).ravel(),
+                             np.add.outer(copies, x - self.x0).ravel())
         eta, lat = np.asarray(eta, float), np.asarray(lat, float)
         k = self.V / (2 * h)
         return RailIrregularity(eta[:n], lat[:n], k * (eta[n:2 * n] - eta[2 * n:]),

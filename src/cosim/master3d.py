@@ -235,13 +235,13 @@ def _wheelset_problems(fmu, per_car: int, where: str, name_map) -> list[str]:
     missing = [fmu_name(v.name, b, name_map) for v in VEHICLE_3D if v.required and "{i}" in v.name
                for b in v.bindings(per_car)]
     missing = [m for m in missing if m not in names]
+    head = f"train.wheels = {per_car}: {where} has {has} wheelsets"
     if missing:
-        return [f"train.wheels = {per_car}: {where} has {has} wheelsets; it lacks "
-                f"{', '.join(missing)} (set train.wheels = {has}, or map the names in [train.map])"]
+        return [f"{head}; it lacks {', '.join(missing)} (set train.wheels = {has}, or map the "
+                "names in [train.map])"]
     if has > per_car:
-        return [f"train.wheels = {per_car}: {where} has {has} wheelsets "
-                f"({fmu_name('wheelset[{i}].x', has, name_map)} ...): each needs its contact, "
-                f"set train.wheels = {has}"]
+        last = fmu_name("wheelset[{i}].x", has, name_map)
+        return [f"{head} (up to {last}): each needs its contact, set train.wheels = {has}"]
     return []
 
 

@@ -1,22 +1,12 @@
-"""The 3D master's per-step glue: the stacked irregularity call and the recorder's reads.
-
-Both are speed-ups of arithmetic that stays the same, so the tests compare bit for bit with
-the straightforward computation (three irregularity calls; a fresh read of every recorded
-output at the recorded step).
-"""
+"""The irregularity and its rates in one stacked call (Interaction3D.irregularity with the
+3D plan's irregularity, master3d.irregularity3d): a speed-up of the same arithmetic, so the
+tests compare bit for bit with three separate calls."""
 import numpy as np
 import pytest
 
-from cosim.contact3d import RailIrregularity, WheelRailContact
-from cosim.coupling3d import Interaction3D, make_scheme3d
-from cosim.execution import Limits, run_loop
-from cosim.execution3d import check_state3d, initialize3d
+from cosim.coupling3d import Interaction3D
 from cosim.master3d import _faded_lateral, irregularity3d
 from cosim.scenario import load_scenario
-from cosim.system3d import Car3D, Recorder3D, System3D, Track3D
-from cosim.wheelrail.geometry import WheelRailPair, contact_table
-from cosim.wheelrail.profiles import arc_rail, conical_wheel
-from fakes3d import FakeTrack3D, FakeTrackSlave, FakeVehicle3D, FakeVehicleSlave
 
 V, DT = 50.0, 1e-4
 RANDOM = {"random": [{"spectrum": "chinese-ballastless", "seed": 1, "wavelength": [2.0, 100.0],
@@ -99,74 +89,3 @@ def test_faded_lateral_is_exact_once_faded_in():
     assert not lat[0].any()
     _, late = f(s + 10.0, s + 5.0)  # every wheelset faded in
     assert np.array_equal(late, irr(s + 10.0, s + 5.0)[1])
-
-
-# --- the recorder reads the bodies and monitors along with the coupling's outputs --------------
-MONITORS = [f"monitor[1].{side}.rail.{q}" for side in ("left", "right") for q in ("z", "y")]
-
-
-class MonitoredTrackSlave(FakeTrackSlave):
-    """FakeTrackSlave with one monitor point: the rails at contact slot 1."""
-
-    def __init__(self, track, dt):
-        super().__init__(track, dt)
-        for name in MONITORS:
-            s, q = (0 if ".left." in name else 1), name[-1]
-            self.getters[name] = lambda s=s, q=q: getattr(self.tr.response(), q)[0, s]
-
-
-@pytest.fixture(scope="module")
-def law():
-    pair = WheelRailPair(conical_wheel(0.025), arc_rail(0.3), r0=0.46, flange_back_spacing=1.36,
-                         gauge=1.5, gauge_depth=None, cant=0.0)
-    return WheelRailContact(contact_table(pair, y_max=0.006, step=1e-4), V, 0.3)
-
-
-def _irr(x, s):
-    s = np.asarray(s)[:, None] * np.ones(2)
-    eta = 0.5 * (1 - np.cos(2 * np.pi * s / 4.0)) * np.array([0.4e-3, 0.2e-3])
-    return eta, 0.5e-3 * (1 - np.cos(2 * np.pi * s / 6.0))
-
-
-@pytest.mark.parametrize("every", [1, 3])
-def test_recorded_outputs_are_read_along_once_per_recorded_step(law, every):
-    vehicle = FakeVehicleSlave(FakeVehicle3D(4, V=V), DT)
-    track = MonitoredTrackSlave(FakeTrack3D(4), DT)
-    system = System3D([Car3D("car1", vehicle, np.arange(4))], Track3D(track, 4, MONITORS))
-    io = Interaction3D(system, law, _irr, V, np.zeros(4))
-    now = initialize3d(io, static=True)
-    n_steps = 30
-    rec = Recorder3D(system, n_steps // every + 1, every)
-    fresh = []
-
-    class Fresh:  # after the recorder: what a separate read would give at this point
-        def observe(self, n, t, ex, iterations=1):
-            if n % every == 0:
-                fresh.append(np.concatenate([[vehicle.getters[f"carbody.{b}"]() for b in ("a", "ay")],
-                                             [track.getters[m]() for m in MONITORS]]))
-
-    reads = []
-
-    class Reads:  # the gets of each step (the observers read nothing themselves)
-        def observe(self, n, t, ex, iterations=1):
-            reads.append((n, vehicle.reads[:], track.reads[:]))
-            vehicle.reads.clear()
-            track.reads.clear()
-
-    vehicle.reads.clear()
-    track.reads.clear()
-    run_loop(io, make_scheme3d("exact"), now, DT, n_steps, [rec, Fresh(), Reads()], Limits(),
-             check=check_state3d)
-    assert rec.count == n_steps // every + 1
-    cols = [rec.names.index(f"car1.{b}") for b in rec.system.cars[0].body_names] + \
-        [rec.names.index(m) for m in MONITORS]
-    assert np.array_equal(rec.rows[:rec.count][:, cols], np.array(fresh))  # same values
-    bodies, monitors = set(system.cars[0].bodies), set(MONITORS)
-    for n, v, t in reads[1:]:
-        body_reads = [r for r in v if bodies & set(r)]
-        monitor_reads = [r for r in t if monitors & set(r)]
-        if n % every == 0:  # one get per instance, along with the pose resp. the rail
-            assert len(body_reads) == 1 and len(body_reads[0]) > len(bodies)
-            assert len(monitor_reads) == 1 and len(monitor_reads[0]) > len(monitors)
-        else:  # an unrecorded step reads no recorded-only output
-            assert body_reads == [] and monitor_reads == []

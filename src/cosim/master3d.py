@@ -237,8 +237,8 @@ def _wheelset_problems(fmu, per_car: int, where: str, name_map) -> list[str]:
     missing = [m for m in missing if m not in names]
     head = f"train.wheels = {per_car}: {where} has {has} wheelsets"
     if missing:
-        return [f"{head}; it lacks {', '.join(missing)} (set train.wheels = {has}, or map the "
-                "names in [train.map])"]
+        hint = f"set train.wheels = {has}, or map the names in [train.map]"
+        return [f"{head}; it lacks {', '.join(missing)} ({hint})"]
     if has > per_car:
         last = fmu_name("wheelset[{i}].x", has, name_map)
         return [f"{head} (up to {last}): each needs its contact, set train.wheels = {has}"]

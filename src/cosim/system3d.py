@@ -56,12 +56,13 @@ class Car3D:
         self.span = slice(w0, w0 + n) if consecutive else np.asarray(self.wheelsets)
         ws = [f"wheelset[{i}]" for i in range(1, n + 1)]
         self.wrench_in = self.slave.port([self.names(f"{w}.{q}") for q in WRENCH for w in ws])
-        self.pose_out = self.slave.port([self.names(f"{w}.{q}") for q in POSE for w in ws])
+        pose = [self.names(f"{w}.{q}") for q in POSE for w in ws]
+        self.pose_out = self.slave.port(pose)
         self.body_names = [b for b in BODY_OUTPUTS_3D if self.slave.has(self.names(b))]
-        if self.body_names:
-            self.bodies = self.slave.port([self.names(b) for b in self.body_names])
-        self.reads = self.slave.port([self.names(f"{w}.{q}") for q in POSE for w in ws]
-                                     + [self.names(b) for b in self.body_names])
+        bodies = [self.names(b) for b in self.body_names]
+        if bodies:
+            self.bodies = self.slave.port(bodies)
+        self.reads = self.slave.port(pose + bodies)
 
     def pose(self) -> np.ndarray:
         """(len(POSE), n_car) wheelset outputs (a view); the body outputs come along when
@@ -130,14 +131,15 @@ class Track3D:
 
         self.loads_in = self.slave.port(names(("x", "e", "F", "Fy")))
         self._loads = np.empty((4, 2, self.n))  # (x, e, F, Fy) per rail and slot, as loads_in
-        self.rail_out = self.slave.port(names(RAIL))
+        rail = names(RAIL)
+        self.rail_out = self.slave.port(rail)
         blocks = [f"contact[{k}].{s}.{b}[{j}]" for s in SIDE_NAMES for b in BLOCKS
                   for k in slots for j in slots]
         wanted = names(FREE) + blocks + ["coupling.velocity_factor"]
         self.prediction_out = self.slave.port(wanted) if all(map(self.slave.has, wanted)) else None
         if self.monitor_names:
             self.monitors = self.slave.port(self.monitor_names)
-        self.reads = self.slave.port(names(RAIL) + list(self.monitor_names))
+        self.reads = self.slave.port(rail + list(self.monitor_names))
 
     def set_loads(self, x, e, F, Fy) -> None:
         """Positions x (n,) and per-wheel e, F, Fy (n, 2) onto the contact slots."""
@@ -362,8 +364,9 @@ class Recorder3D(Recorder):
 
     def _write(self, row, n, ex, iterations) -> None:
         wheel, wheel_shape, wheelset, wheelset_shape = self._blocks
-        W, S, order = row[wheel].reshape(wheel_shape), row[wheelset].reshape(wheelset_shape), \
-            self._order
+        W = row[wheel].reshape(wheel_shape)  # views into the row: (channel, wheelset[, side])
+        S = row[wheelset].reshape(wheelset_shape)
+        order = self._order
         for q, (_, _, value) in enumerate(WHEEL_CHANNELS):
             W[q] = value(ex) if order is None else np.broadcast_to(value(ex), W[q].shape)[order]
         for q, (_, _, value) in enumerate(WHEELSET_CHANNELS):

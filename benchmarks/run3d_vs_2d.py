@@ -1,6 +1,6 @@
 """The whole 3D run against the 2D run per macro step on the same case (issue 9: at most 3x).
 
-    python benchmarks/run3d_vs_2d.py [--distance M] [--repeat N] [--warm-up STEPS]
+    python benchmarks/run3d_vs_2d.py [--distance M] [--repeat N] [--warm-up STEPS] [--clock wall|cpu]
 
 The default scenario (one car at 350 km/h on 200 m of slab track, its irregularity, dt of the
 scenario) run in 2D and with `simulation.model = "3d"` (the 2D irregularity on both rails),
@@ -13,7 +13,8 @@ drop out. The split of a step: the vehicle FMU step, the track prediction, the m
 contact solve (3D: and the contact law's evaluations, those of the exchange included), the track step, the exchange
 evaluation after it (timers around the master's calls), and the rest of the loop with its
 irregularity, recording and divergence check. Fastest of --repeat travels. The shared
-machine's load average is printed: other jobs make the absolute numbers drift, the ratio less.
+machine's load average is printed: other jobs make the absolute numbers drift, the ratio less;
+`--clock cpu` counts this thread's CPU time only (the FMUs run in it), steadier under load.
 benchmarks/step3d.py (the master-3D helper's) times whole runs including the set-up.
 """
 from __future__ import annotations
@@ -30,11 +31,12 @@ from cosim.master import prepare, run_scenario
 
 TOTAL: dict = defaultdict(float)
 SNAPSHOTS: list = []  # (time, copy of TOTAL) at the start of each scheme step
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}  # the FMUs run in this thread
+clock = CLOCKS["wall"]
 
 
 def _wrap(owner, attr: str, label: str) -> None:
     fn = getattr(owner, attr)
-    clock = time.perf_counter
 
     def timed(*a, **k):
         t0 = clock()
@@ -51,7 +53,7 @@ def _mark(cls) -> None:
     fn = cls.advance
 
     def advance(*a, **k):
-        SNAPSHOTS.append((time.perf_counter(), dict(TOTAL)))
+        SNAPSHOTS.append((clock(), dict(TOTAL)))
         return fn(*a, **k)
 
     cls.advance = advance
@@ -122,14 +124,20 @@ def main() -> None:
     ap.add_argument("--distance", type=float, default=5.0, help="m travelled per timed run")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--warm-up", type=int, default=20, help="first steps left out")
+    ap.add_argument("--clock", choices=CLOCKS, default="wall",
+                    help="cpu: this thread's CPU time (what other jobs on the machine take "
+                         "from the run is not counted)")
     args = ap.parse_args()
+    global clock
+    clock = CLOCKS[args.clock]
     instrument()
     travel("2d", 0.5)  # build the FMUs and warm the caches outside the timing
     travel("3d", 0.5)
     load = os.getloadavg()[0]
     res = {m: per_step(m, args.distance, args.repeat, args.warm_up) for m in ("2d", "3d")}
-    print(f"default scenario, us per macro step (mean over a travel of {args.distance:g} m after "
-          f"its first {args.warm_up} steps; load average {load:.2f} -> {os.getloadavg()[0]:.2f}):")
+    print(f"default scenario, us per macro step ({args.clock} clock, mean over a travel of "
+          f"{args.distance:g} m after its first {args.warm_up} steps; load average {load:.2f} -> "
+          f"{os.getloadavg()[0]:.2f}):")
     print(f"  {'':38s} {'2D':>8s} {'3D':>8s} {'3D/2D':>7s}")
     rest = {m: res[m]["loop"] - sum(res[m].get(k, 0.0) for k in PARTS if not k.startswith(" "))
             for m in res}

@@ -119,7 +119,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     """Size and check a 3D run; every problem at once (ScenarioError)."""
     from .build import build_fmu
     from .limits import check_steps
-    from .master import _open, _probe_track, _probe_vehicle, run_range_problems, track_values
+    from .master import _open, _probe_track, _probe_vehicle, run_range_problems
     from .system import NameMap
 
     train, track, sim = sc["train"], sc["track"], sc["simulation"]

@@ -38,6 +38,7 @@ from functools import cached_property
 
 import numpy as np
 
+from . import contact3d_kernel as kernel
 from .errors import CosimError, ParameterError
 from .wheelrail.creep import WheelsetMotion, creep_forces, creepages, track_forces
 from .wheelrail.geometry import SIDES, ContactPoint, ContactTable
@@ -50,7 +51,7 @@ SIDE_NAMES = ("left", "right")
 GAP_FADE = 2e-4  # m: gap added across a table cell to a point that vanishes in it (> a wheel's penetration ~0.1 mm: unloaded by the far node, and as gentle as that allows)
 B_FLOOR = 0.1  # smallest lateral curvature sum, as a fraction of the rolling one (conformal points)
 _SIDE = np.array([0, 1])
-_POINT = ("gap", "eta", "r", "delta", "e", "G", "c11", "c22", "c23", "c33")
+_POINT = kernel.ROW
 
 
 class ContactRangeError(CosimError):
@@ -100,6 +101,13 @@ class Rails:
     def rigid(cls, n: int) -> "Rails":
         z = np.zeros((n, 2))
         return cls(z, z, z, z)
+
+    def flat(self) -> np.ndarray:
+        """(8n,) z, y, v, vy in the contact solver's flat order: [z|y block, v|vy block][rail]
+        [z|v, y|vy][wheelset] (`contact3d_kernel`'s resp)."""
+        r = np.empty((2, 2, 2, self.z.shape[0]))
+        r[0, :, 0], r[0, :, 1], r[1, :, 0], r[1, :, 1] = self.z.T, self.y.T, self.v.T, self.vy.T
+        return r.ravel()
 
 
 @dataclass(frozen=True)
@@ -193,10 +201,12 @@ class WheelRailContact:
         mu: friction coefficient [-] (> 0).
         E, nu: Young's modulus [Pa] and Poisson's ratio [-] of wheel and rail (steel).
         labels: a name per wheelset for messages (default "wheelset[i]").
+        compiled: evaluate with the C kernel (`contact3d_kernel`) when it can be built;
+            False (or no compiler, or TTI_KERNELS=numpy) keeps the numpy law, the reference.
     """
 
     def __init__(self, table: ContactTable, speed: float, mu: float, E: float = 2.1e11,
-                 nu: float = 0.3, labels: list[str] | None = None):
+                 nu: float = 0.3, labels: list[str] | None = None, compiled: bool = True):
         if not (np.isfinite(mu) and mu > 0):
             raise ParameterError("mu", mu, "must be a friction coefficient > 0 [-]")
         if not (np.isfinite(speed) and speed > 0):
@@ -236,6 +246,11 @@ class WheelRailContact:
         self._n = len(table.y)
         Yc = np.abs(table.contact("Y")[len(table.y) // 2])
         self.half_distance = float(Yc.mean())  # d: the centred contacts' half distance [m]
+        lib = kernel.library() if compiled else None
+        params = dict(lo=self._lo, step=self._step, n_rows=self._n, half_distance=self.half_distance,
+                      V=self.V, r0=self.r0, mu=self.mu, gap_fade=GAP_FADE)
+        self.kernel = None if lib is None else kernel.CompiledLaw(
+            lib, self._rows, self._rigid, np.array([params[k] for k in kernel.PARAMS]))
 
     # --- table lookup per side ------------------------------------------------------------
     def _lookup(self, shift):
@@ -244,13 +259,7 @@ class WheelRailContact:
         x = (shift - self._lo) / self._step
         bad = ~((x >= 0) & (x <= self._n - 1))
         if bad.any():
-            i, s = np.argwhere(bad)[0]
-            hi = self._lo + (self._n - 1) * self._step
-            raise ContactRangeError(
-                f"{self._label(i)}, {SIDE_NAMES[s]} wheel: lateral shift on the rail = "
-                f"{shift[i, s] * 1e3:.4g} mm is outside the contact table [{self._lo * 1e3:g}, "
-                f"{hi * 1e3:g}] mm (flange climb beyond the tabulated range; widen "
-                "wheelrail.table_range if the profiles cover it)")
+            raise self._range_error(*np.argwhere(bad)[0], shift)
         i = np.minimum(x.astype(int), self._n - 2)
         w = (x - i)[..., None]
         cell = self._cells[:, i, _SIDE]                   # (K, n, 2, 2: lo/hi, 2)
@@ -271,12 +280,35 @@ class WheelRailContact:
         rigid = r[:, :, 0] + w * (r[:, :, 1] - r[:, :, 0])
         return rows, rigid
 
+    def _range_error(self, i, s, shift) -> ContactRangeError:
+        """The error for wheel (i, s) off the table (the same text on both paths)."""
+        hi = self._lo + (self._n - 1) * self._step
+        return ContactRangeError(
+            f"{self._label(i)}, {SIDE_NAMES[s]} wheel: lateral shift on the rail = "
+            f"{shift[i, s] * 1e3:.4g} mm is outside the contact table [{self._lo * 1e3:g}, "
+            f"{hi * 1e3:g}] mm (flange climb beyond the tabulated range; widen "
+            "wheelrail.table_range if the profiles cover it)")
+
     def _label(self, i) -> str:
         return self.labels[i % len(self.labels)] if self.labels else f"wheelset[{i + 1}]"
 
     # --- the law --------------------------------------------------------------------------
     def evaluate(self, ws: Wheelsets, rails: Rails, irr: RailIrregularity) -> ContactForces:
-        """Contact forces for the wheelsets on the rails (see the module docstring)."""
+        """Contact forces for the wheelsets on the rails (see the module docstring): the C
+        kernel's, else `evaluate_numpy`'s (the same to round-off)."""
+        if self.kernel is None:
+            return self.evaluate_numpy(ws, rails, irr)
+        flat = self.flat(ws, irr, rails.roll, rails.vroll, rails.e)
+        flat(rails.flat(), derivatives=False)
+        return flat.forces()
+
+    def flat(self, ws: Wheelsets, irr: RailIrregularity, roll, vroll, e) -> "FlatContact | None":
+        """The compiled law at these wheelsets, irregularity, rail rolls and load positions as
+        a function of the flat rail response (`FlatContact`); None on the numpy path."""
+        return None if self.kernel is None else FlatContact(self, ws, irr, roll, vroll, e)
+
+    def evaluate_numpy(self, ws: Wheelsets, rails: Rails, irr: RailIrregularity) -> ContactForces:
+        """The law in numpy: the reference and the fallback without a C compiler."""
         w = rails.z + irr.eta                      # (n, 2) rail heights at the slots
         phi_t = (w[:, 1] - w[:, 0]) / (2 * self.half_distance)
         w_mid = 0.5 * (w[:, 0] + w[:, 1])
@@ -349,3 +381,41 @@ class WheelRailContact:
         """The 2D law's G [m/N^{2/3}] with the same vertical compression at the load Q [N] as
         the centred wheel (G_2D = Δz / Q^{2/3}; the reduction to 2D uses it)."""
         return float(self.compression(np.array([[Q, Q]]))[0, 0] / Q ** (2 / 3))
+
+
+class FlatContact:
+    """The compiled law with the wheelsets, irregularity, rail roll and load positions fixed:
+    rail response (`Rails.flat` order) in, rail loads g (4n,: [rail][F|Fy][wheelset], the
+    contact solver's flat order) and their derivatives D = dg/d(response) (4n, 8n) out, into
+    the kernel's reused buffers; `forces()` builds the ContactForces of the last call only
+    (the contact solver needs them for its converged answer, not per iteration)."""
+
+    def __init__(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity, roll,
+                 vroll, e):
+        self.law, k = law, law.kernel
+        self.n = n = ws.y.shape[0]
+        k.bind(n)
+        for j, name in enumerate(kernel.WHEELSET):
+            k.ws[j] = getattr(ws, name)
+        for j, value in enumerate((roll, vroll, e, irr.eta, irr.lat, irr.eta_rate, irr.lat_rate)):
+            k.side[j] = value
+        self.D = k.D
+
+    def __call__(self, response: np.ndarray, derivatives: bool = True) -> np.ndarray:
+        """g (4n,) at the rail response (8n,) (a view of the scratch: use before the next call);
+        D in self.D when `derivatives`. Raises ContactRangeError as the numpy law does."""
+        k = self.law.kernel
+        k.resp[:] = response
+        status = k.run(derivatives)
+        if status:
+            raise self.law._range_error((status - 1) // 2, (status - 1) % 2, k.shifts())
+        return k.g
+
+    def forces(self) -> ContactForces:
+        """The ContactForces of the last call (a copy of the buffers)."""
+        r = self.law.kernel.results()
+        f = ContactForces(r["shift"], r["pen"], r["N"], (r["Fx"], r["Fy"], r["Mz"]), r["force"],
+                          r["moment"], r["offset"], r["e_point"])
+        # the kernel computed Q, Y, e and the wrench too: preset the cached properties
+        f.__dict__.update(Q=r["Q"], Y=r["Y"], e=r["e"], wrench=r["wrench"])
+        return f

@@ -129,77 +129,126 @@ class Interaction3D:
         self.system.step_track(t, dt)
         return self.system.rail()
 
-    def exchange(self, x, ws, rails, irr) -> Exchange3D:
-        return Exchange3D(x, ws, rails, irr, self.law.evaluate(ws, rails, irr))
+    def exchange(self, x, ws, rails, irr, forces: ContactForces | None = None) -> Exchange3D:
+        """The exchange at (x, ws, rails, irr): `forces` if given (the contact solver's answer
+        that `ContactSolver.reusable` accepted for these rails), else the law evaluated there."""
+        return Exchange3D(x, ws, rails, irr,
+                          self.law.evaluate(ws, rails, irr) if forces is None else forces)
 
 
 class ContactSolver:
-    """Newton (chord) on the per-wheel rail loads with a linear rail model (see the module).
+    """Newton on the per-wheel rail loads with a linear rail model (see the module).
 
     tol [N]: converged when no load changes by more than tol; max_iterations per solve.
+    With the compiled law (`WheelRailContact.flat`) every evaluation gives the analytic
+    derivatives and each iteration uses the Jacobian at its loads (Newton); on the numpy path
+    the finite-difference derivatives are kept across steps (a chord method).
     """
 
     def __init__(self, tol: float = 1e-3, max_iterations: int = 40):
         self.tol, self.max_iterations = tol, max_iterations
-        self.D = None            # (4n, 8n) force-law derivatives [dg/dz dg/dv], kept across steps
+        self.D = None            # (4n, 8n) numpy path: [dg/dz dg/dv] by differences, kept
         self.iterations = 0
+        self._answer = None      # the last solve's answer and its prediction (reusable())
 
     def solve(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity,
               pred: Prediction, X0: np.ndarray, roll, vroll, e, t: float = 0.0) -> ContactForces:
         """Loads X = (F, Fy) (2, n, 2) with X = g(rails(X)); returns the ContactForces there."""
         n = X0.shape[1]
+        C, free = self._compliance(pred, n), pred.free.flat()
+        flat = law.flat(ws, irr, roll, vroll, e)  # None: the numpy law
+        eye = np.eye(4 * n)
+        if flat is not None:
+            def g(x):  # rail loads at loads x, flat; the derivatives in flat.D
+                return flat(free + C @ x).copy(), None
+        else:
+            def g(x):
+                X = _unflat(x, n)
+                f = law.evaluate(ws, pred.rails(X[0], X[1], roll, vroll, e), irr)
+                return _flat(np.stack(f.rail_load)), f
+
         J, fresh = None, False
-        X = X0.copy()
-
-        def g(X):
-            return law.evaluate(ws, pred.rails(X[0], X[1], roll, vroll, e), irr)
-
-        f = g(X)
-        R = X - np.stack(f.rail_load)
+        x = _flat(X0)
+        gx, f = g(x)
+        R = x - gx
         for k in range(1, self.max_iterations + 1):
             if J is None:
-                if self.D is None or not fresh and self.iterations > 4:
-                    self.D = self._derivatives(law, ws, irr, pred.rails(X[0], X[1], roll, vroll, e))
-                    fresh = True
-                J = np.eye(4 * n) - self.D @ self._compliance(pred, n)
-            dX = _unflat(np.linalg.solve(J, _flat(R)), n)
-            if np.abs(dX).max() <= self.tol:  # the update X would get is below the tolerance:
-                self.iterations = k           # X is converged (saves evaluating X - dX)
-                return f
+                if flat is not None:
+                    D = flat.D
+                else:
+                    if self.D is None or not fresh and self.iterations > 4:
+                        X = _unflat(x, n)
+                        self.D = self._derivatives(law, ws, irr, pred.rails(X[0], X[1], roll,
+                                                                            vroll, e))
+                        fresh = True
+                    D = self.D
+                J = eye - D @ C
+            dx = np.linalg.solve(J, R)
+            if np.abs(dx).max() <= self.tol:  # the update x would get is below the tolerance:
+                break                         # x is converged (saves evaluating x - dx)
             # backtracking on the residual: steep contact transitions (a point taking up
             # load within a table cell) would otherwise make the iteration cycle
             r0, step = np.abs(R).max(), 1.0
             while True:
-                X_try = X - step * dX
+                x_try = x - step * dx
                 try:
-                    f_try = g(X_try)
-                    r1 = np.abs(X_try - np.stack(f_try.rail_load)).max()
+                    g_try, f_try = g(x_try)
+                    r1 = np.abs(x_try - g_try).max()
                 except ContactRangeError:  # a trial that throws a rail off the table: shorter
                     if step < 1 / 64:
                         raise
-                    f_try, r1 = None, np.inf
-                if f_try is not None and (r1 < r0 or step < 1 / 16 or r0 <= self.tol):
+                    g_try, r1 = None, np.inf
+                if g_try is not None and (r1 < r0 or step < 1 / 16 or r0 <= self.tol):
                     break
                 step /= 2
-            X, f = X_try, f_try
-            R = X - np.stack(f.rail_load)
-            if step * np.abs(dX).max() <= self.tol:
-                self.iterations = k
-                return f
-            if k % 4 == 0 and not fresh:  # slow: the kept derivatives are stale, refresh them
+            x, gx, f = x_try, g_try, f_try
+            R = x - gx
+            if step * np.abs(dx).max() <= self.tol:
+                break
+            if flat is not None:
+                J = None  # Newton: the Jacobian at the new loads
+            elif k % 4 == 0 and not fresh:  # slow: the kept derivatives are stale, refresh them
                 self.D, J = None, None
                 self.iterations = k
-        raise CosimError(f"3D contact did not converge at t = {t:.6g} s in {k} iterations "
-                         f"(largest load update {np.abs(dX).max():.3g} N > {self.tol:.3g} N)")
+        else:
+            raise CosimError(f"3D contact did not converge at t = {t:.6g} s in {k} iterations "
+                             f"(largest load update {np.abs(dx).max():.3g} N > {self.tol:.3g} N)")
+        self.iterations = k
+        if flat is not None:
+            f = flat.forces()  # (built once, for the converged loads)
+        self._answer = (f, free + C @ gx, roll, vroll, e)
+        return f
+
+    def reusable(self, rails: Rails) -> ContactForces | None:
+        """The last solve's ContactForces if `rails`, the track's response to those forces'
+        rail loads, is the prediction at them within REUSE_POSITION / REUSE_VELOCITY (z, y and
+        v, vy; the rail roll and its rate times each point's lever |e_point − e|), with the
+        same load positions; else None (then the law is evaluated at `rails`). Once per solve."""
+        answer, self._answer = self._answer, None
+        if answer is None:
+            return None
+        f, expected, roll, vroll, e = answer
+        diff = np.abs(rails.flat() - expected)
+        half = len(expected) // 2
+        if diff[:half].max() > REUSE_POSITION or diff[half:].max() > REUSE_VELOCITY:
+            return None
+        if not np.array_equal(np.broadcast_to(rails.e, f.Q.shape), np.broadcast_to(e, f.Q.shape)):
+            return None
+        lever = np.abs(np.nan_to_num(f.e_point - np.asarray(e, dtype=float)[..., None])).max(-1)
+        if ((lever * np.abs(np.subtract(rails.roll, roll))).max() > REUSE_POSITION
+                or (lever * np.abs(np.subtract(rails.vroll, vroll))).max() > REUSE_VELOCITY):
+            return None
+        return f
 
     @staticmethod
     def _compliance(pred: Prediction, n: int) -> np.ndarray:
-        """[[C], [Cv]] over the flat load and response orderings (8n, 4n)."""
+        """[[C], [Cv]] over the flat load and response orderings (8n, 4n): each rail's rows
+        and columns are one contiguous block."""
         full = np.zeros((8 * n, 4 * n))
         for s in range(2):
-            rows, cols = _rail_index(s, n), _rail_index(s, n)
-            full[np.ix_(rows, cols)] = pred.C[s]
-            full[np.ix_(4 * n + rows, cols)] = pred.Cv[s]
+            block = slice(2 * n * s, 2 * n * (s + 1))
+            full[block, block] = pred.C[s]
+            full[4 * n + 2 * n * s:4 * n + 2 * n * (s + 1), block] = pred.Cv[s]
         return full
 
     @staticmethod
@@ -246,10 +295,6 @@ def _flat_index(s, comp, j, n):
     return s * 2 * n + comp * n + j
 
 
-def _rail_index(s, n):
-    return s * 2 * n + np.arange(2 * n)
-
-
 def _flat(X) -> np.ndarray:
     """(2: comp, n, 2: rail) -> flat (rail, comp, slot)."""
     return np.transpose(X, (2, 0, 1)).ravel()
@@ -285,6 +330,13 @@ class CouplingScheme3D(ABC):
                 "newton_mean": float(nw.mean()), "newton_max": int(nw.max())}
 
 
+# The track's response to the solved loads is the prediction at them up to round-off (a
+# linear track, contract v2): the converged forces are then reused for the exchange if the
+# response differs by no more than this, i.e. by <= ~2e-4 N of force (the law's normal
+# stiffness ~2e9 N/m per wheel at 76 kN, its creep stiffness f22/V ~1e5 N.s/m): a fifth of
+# the Newton tolerance, and far above the track's round-off (~1e-18 m, ~1e-16 m/s).
+REUSE_POSITION = 1e-13  # m
+REUSE_VELOCITY = 1e-9   # m/s
 E_TOLERANCE = 1e-4  # m: a load position moved by more than this is re-predicted (moment F·Δe < 8 N·m)
 
 
@@ -323,7 +375,7 @@ class Exact3D(CouplingScheme3D):
         rails = io.step_track(t, dt, x, e, X[0], X[1])
         self.iterations.append(1)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr)
+        return io.exchange(x, ws, rails, irr, self.solver.reusable(rails))
 
 
 class Iterative3D(CouplingScheme3D):
@@ -374,7 +426,7 @@ class Iterative3D(CouplingScheme3D):
             track.restore_state()
         self.iterations.append(k)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr)
+        return io.exchange(x, ws, rails, irr, self.solver.reusable(rails))
 
 
 def probe_compliance3d(io: Interaction3D, t: float, dt: float, now: Exchange3D):

@@ -1,0 +1,327 @@
+"""The 3D force law (`contact3d.WheelRailContact.evaluate`) in C, with the derivatives of the
+rail loads: one ctypes call per evaluation instead of ~200 numpy calls on 16-point arrays.
+
+`contact3d_eval` does, per wheelset and side, everything the numpy law does (table lookup with
+the GAP_FADE rule, penetration, Hertz, creepages as `wheelrail/creep.py`, Kalker coefficients
+per row, Shen–Hedrick–Elkins, track-axis forces, Q, Y, e, the wheelset wrench) in the same
+formulas, and optionally the derivatives D of the rail loads (F, Fy per wheel) with respect
+to the rail response (z, y, v, vy per side): forward mode with five tangents per wheel
+(w̄, φ_t, the shift, the rail's vertical and lateral velocity at the wheel), carried through
+the same operations as the values (the `dual` type below), then mapped to the rail inputs
+(z_L, z_R through w̄ = (w_L + w_R)/2 and φ_t = (w_R − w_L)/2d; y through shift = y_ws − y − lat;
+v, vy one to one). The numpy law stays the reference and the fallback (tests compare both).
+
+Layouts (all float64, C order):
+    rows (n_rows, 2 sides, 2 points, len(ROW)): the table's per-row point quantities;
+    rigid (n_rows, 2): rigid pose (z relative to the centre, roll) per row;
+    params: PARAMS;  ws (len(WHEELSET), n): the Wheelsets fields;
+    side (len(SIDE), n, 2): rail roll, vroll, load position e and the irregularity;
+    resp (2, 2, 2, n): [position | velocity block][rail][z|v, y|vy][wheelset], the order of
+    the contact solver's flat vectors (`coupling3d._flat`);
+    out: per point (n, 2, 2, len(POINT_OUT)), then per wheel (len(WHEEL_OUT), n, 2), the
+    wrench (n, 5) and the rail loads g (2 rails, 2: F|Fy, n);  D (4n, 8n) or NULL;
+    status: 0, or 1 + 2 i + s for the first wheel (wheelset i, side s) outside the table.
+
+The loader is the project's `tti_ckernels` (compile on first use into the kernel cache, None
+without a compiler, `TTI_KERNELS=numpy` forces numpy), imported from the installed data
+package `cosim_fmu_sources.common`: that is the same file the FMUs carry, found the same way
+from a checkout (editable install) and a wheel, without putting the FMU source directories on
+sys.path (where the FMUs' own copies of `tti_*` modules are imported by bare name). It is
+infrastructure (a compiler call and ctypes), not physics, so the master may use it.
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from cosim_fmu_sources.common import tti_ckernels
+
+ROW = ("gap", "eta", "r", "delta", "e", "G", "c11", "c22", "c23", "c33")  # per table row, point
+PARAMS = ("lo", "step", "n_rows", "half_distance", "V", "r0", "mu", "gap_fade")
+WHEELSET = ("y", "z", "roll", "yaw", "vy", "vz", "vroll", "vyaw", "vpitch")
+SIDE = ("roll", "vroll", "e", "eta", "lat", "eta_rate", "lat_rate")
+POINT_OUT = ("pen", "N", "Fx", "Fy", "Mz", "force_x", "force_y", "force_z", "moment_x",
+             "moment_y", "moment_z", "b", "h", "e_point")
+WHEEL_OUT = ("shift", "Q", "Y", "e")
+
+
+def _enum(prefix: str, names) -> str:
+    return "enum { " + ", ".join(f"{prefix}{k.upper()}" for k in names) + f", {prefix}COUNT }};\n"
+
+
+BODY = r"""
+#include <math.h>
+#include <string.h>
+
+/* A value with its derivatives along the five tangents of one wheel. */
+#define NT 5
+enum { T_WMID, T_PHIT, T_SHIFT, T_VZ, T_VY };
+typedef struct { double v, d[NT]; } dual;
+
+static dual cst(double v) { dual r; r.v = v; for (int k = 0; k < NT; k++) r.d[k] = 0.0; return r; }
+static dual var(double v, int t) { dual r = cst(v); r.d[t] = 1.0; return r; }
+static dual add(dual a, dual b) { a.v += b.v; for (int k = 0; k < NT; k++) a.d[k] += b.d[k]; return a; }
+static dual sub(dual a, dual b) { a.v -= b.v; for (int k = 0; k < NT; k++) a.d[k] -= b.d[k]; return a; }
+static dual scale(dual a, double c) { a.v *= c; for (int k = 0; k < NT; k++) a.d[k] *= c; return a; }
+static dual mul(dual a, dual b)
+{
+    dual r; r.v = a.v * b.v;
+    for (int k = 0; k < NT; k++) r.d[k] = a.d[k] * b.v + a.v * b.d[k];
+    return r;
+}
+static dual quot(dual a, dual b)
+{
+    dual r; r.v = a.v / b.v;
+    for (int k = 0; k < NT; k++) r.d[k] = (a.d[k] - r.v * b.d[k]) / b.v;
+    return r;
+}
+static dual dcos(dual a) { dual r = scale(a, -sin(a.v)); r.v = cos(a.v); return r; }
+static dual dsin(dual a) { dual r = scale(a, cos(a.v)); r.v = sin(a.v); return r; }
+
+/* a point's row quantities at the shift (value, d/dshift): linear between the cell's rows;
+   a point present in one row only takes that row's values, its gap rising by gap_fade across
+   the cell toward the row without it (contact3d._lookup) */
+static void lookup(const double *lo, const double *hi, double w, double step, double fade,
+                   dual *q)
+{
+    int has_lo = isfinite(lo[R_GAP]), has_hi = isfinite(hi[R_GAP]);
+    if (has_lo != has_hi) {
+        const double *p = has_lo ? lo : hi;
+        for (int k = 0; k < R_COUNT; k++) q[k] = cst(p[k]);
+        q[R_GAP].v += (has_lo ? w : 1 - w) * fade;
+        q[R_GAP].d[T_SHIFT] = (has_lo ? fade : -fade) / step;
+    } else {
+        for (int k = 0; k < R_COUNT; k++) {
+            q[k] = cst(lo[k] + w * (hi[k] - lo[k]));
+            q[k].d[T_SHIFT] = (hi[k] - lo[k]) / step;
+        }
+    }
+}
+
+void contact3d_eval(int n, const double *rows, const double *rigid, const double *par,
+                    const double *ws, const double *side, const double *resp, double *out,
+                    double *D, int *status)
+{
+    const int m = 2 * n, nr = (int)par[P_N_ROWS];
+    const double lo = par[P_LO], step = par[P_STEP], V = par[P_V], mu = par[P_MU];
+    const double fade = par[P_GAP_FADE], spin0 = V / par[P_R0], d2 = 2 * par[P_HALF_DISTANCE];
+    double *pt = out, *wheel = out + (size_t)4 * n * O_COUNT;
+    double *wrench = wheel + (size_t)W_COUNT * m, *g = wrench + 5 * (size_t)n;
+#define WS(q, i) ws[(q) * n + (i)]
+#define SD(q, i, s) side[((q) * n + (i)) * 2 + (s)]
+#define POS(s, c, i) resp[(s) * m + (c) * n + (i)]
+#define VEL(s, c, i) resp[2 * m + (s) * m + (c) * n + (i)]
+#define WH(q, i, s) wheel[((q) * n + (i)) * 2 + (s)]
+    /* the shifts first: a wheel off the table stops the evaluation (the first one named) */
+    *status = 0;
+    for (int i = 0; i < n; i++)
+        for (int s = 0; s < 2; s++) {
+            double shift = WS(WS_Y, i) - (POS(s, 1, i) + SD(S_LAT, i, s));
+            double x = (shift - lo) / step;
+            WH(W_SHIFT, i, s) = shift;
+            if (!(x >= 0 && x <= nr - 1) && *status == 0) *status = 1 + 2 * i + s;
+        }
+    if (*status) return;
+    if (D) memset(D, 0, sizeof(double) * (size_t)(4 * n) * (size_t)(8 * n));
+    for (int i = 0; i < n; i++) {
+        const double roll = WS(WS_ROLL, i), yaw = WS(WS_YAW, i), cr = cos(roll), sr = sin(roll);
+        const double wL = POS(0, 0, i) + SD(S_ETA, i, 0), wR = POS(1, 0, i) + SD(S_ETA, i, 1);
+        const dual phit = var((wR - wL) / d2, T_PHIT), wmid = var(0.5 * (wL + wR), T_WMID);
+        /* the wheelset's angular velocity (creep.py): (φ̇ + Ωψ, −Ω, ψ̇ − Ωφ) */
+        const double spin = spin0 - WS(WS_VPITCH, i);
+        const double ox = WS(WS_VROLL, i) + spin * yaw, oy = -spin, oz = WS(WS_VYAW, i) - spin * roll;
+        double wr[5] = {0, 0, 0, 0, 0};
+        for (int s = 0; s < 2; s++) {
+            const double sig = s ? 1.0 : -1.0, shift = WH(W_SHIFT, i, s);
+            const double x = (shift - lo) / step;
+            int c = (int)x;
+            if (c > nr - 2) c = nr - 2;
+            const double w = x - c;
+            const double *rg = rigid + 2 * c;
+            dual rz = cst(rg[0] + w * (rg[2] - rg[0])), rroll = cst(rg[1] + w * (rg[3] - rg[1]));
+            rz.d[T_SHIFT] = (rg[2] - rg[0]) / step;
+            rroll.d[T_SHIFT] = (rg[3] - rg[1]) / step;
+            const dual dz = sub(sub(cst(WS(WS_Z, i)), wmid), rz);
+            const dual droll = sub(sub(cst(roll), phit), rroll);
+            const double roll_r = SD(S_ROLL, i, s), vroll_r = SD(S_VROLL, i, s);
+            dual rvy = var(VEL(s, 1, i) + SD(S_LAT_RATE, i, s), T_VY);
+            dual rvz0 = var(VEL(s, 0, i) + SD(S_ETA_RATE, i, s), T_VZ);
+            dual Q = cst(0.0), Y = cst(0.0);
+            double Nw[2], ep[2], Fv[2];
+            for (int p = 0; p < 2; p++) {
+                dual q[R_COUNT];
+                const double *row = rows + ((size_t)(c * 2 + s) * 2 + p) * R_COUNT;
+                lookup(row, row + 4 * R_COUNT, w, step, fade, q);
+                double *o = pt + ((size_t)(i * 2 + s) * 2 + p) * O_COUNT;
+                /* penetration (normal_penetration's first order, the rail's own roll) */
+                const dual de = sub(q[R_E], cst(SD(S_E, i, s)));
+                const dual cd0 = dcos(q[R_DELTA]), sd0 = dsin(q[R_DELTA]);
+                dual pen = add(scale(mul(mul(q[R_R], sd0), droll), -sig),
+                               mul(cd0, sub(sub(add(dz, mul(q[R_ETA], droll)), q[R_GAP]),
+                                            scale(de, roll_r))));
+                if (!isfinite(pen.v)) pen = cst(-1.0);
+                const int loaded = pen.v > 0;
+                /* Hertz: N = (δ/G)^{3/2}; N^{2/3} = δ/G carries the derivative (finite at 0) */
+                dual qn = loaded ? quot(pen, q[R_G]) : cst(0.0), N = cst(0.0), N23 = cst(0.0);
+                if (loaded) {
+                    N = scale(qn, 1.5 * sqrt(qn.v));
+                    N.v = pow(qn.v, 1.5);
+                    N23 = qn;
+                    N23.v = cbrt(N.v) * cbrt(N.v);
+                }
+                /* the contact frame turned by the cross-level; the point from the centre */
+                const dual dabs = sub(q[R_DELTA], scale(phit, sig));
+                const dual cd = dcos(dabs), sd = dsin(dabs);
+                const dual b = sub(scale(q[R_ETA], cr), scale(q[R_R], sr));
+                const dual h = add(scale(q[R_ETA], sr), scale(q[R_R], cr));
+                /* creepages (creep.py): v = v_centre + ω × ρ, ρ = (−ψ b, b, h) */
+                const dual rvz = add(rvz0, scale(de, vroll_r));
+                const dual vx = sub(add(cst(V), scale(h, oy)), scale(b, oz));
+                const dual vyr = sub(sub(add(cst(WS(WS_VY, i)), scale(b, -yaw * oz)), scale(h, ox)), rvy);
+                const dual vzr = sub(add(add(cst(WS(WS_VZ, i)), scale(b, ox)), scale(b, oy * yaw)), rvz);
+                const dual xi_x = scale(vx, 1 / V);
+                const dual xi_y = scale(sub(mul(vyr, cd), scale(mul(vzr, sd), sig)), 1 / V);
+                const dual phi = scale(add(scale(sd, oy * sig), scale(cd, oz)), 1 / V);
+                /* Kalker per row (f11, f22 ∝ N^{2/3}, f23 ∝ N, f33 ∝ N^{4/3}), then SHE */
+                const dual f11 = mul(q[R_C11], N23), f22 = mul(q[R_C22], N23);
+                const dual f23 = mul(q[R_C23], N), f33 = mul(q[R_C33], mul(N23, N23));
+                dual Fx = scale(mul(f11, xi_x), -1.0);
+                dual Fy = sub(scale(mul(f22, xi_y), -1.0), mul(f23, phi));
+                double Mz = f23.v * xi_y.v - f33.v * phi.v;
+                const double limit = mu * N.v;
+                dual eps = cst(0.0);
+                if (limit > 0) {
+                    dual F = cst(hypot(Fx.v, Fy.v));
+                    if (F.v > 0)
+                        for (int k = 0; k < NT; k++) F.d[k] = (Fx.v * Fx.d[k] + Fy.v * Fy.d[k]) / F.v;
+                    const dual u = quot(F, scale(N, mu));
+                    if (u.v < 3) {
+                        eps = scale(u, -1.0 / 3 + 2 * u.v / 27);
+                        eps.v = 1 - u.v / 3 + u.v * u.v / 27;
+                    } else {
+                        eps = scale(u, -1 / (u.v * u.v));
+                        eps.v = 1 / u.v;
+                    }
+                }
+                Fx = mul(eps, Fx);
+                Fy = mul(eps, Fy);
+                Mz *= eps.v;
+                /* forces on the wheel in track axes: Fx x̂ + Fy t − N n */
+                const dual Fyt = sub(mul(Fy, cd), scale(mul(N, sd), sig));
+                const dual Fz = sub(scale(mul(Fy, sd), -sig), mul(N, cd));
+                Q = sub(Q, Fz);
+                Y = sub(Y, Fyt);
+                const double My = Mz * sig * sd.v, Mzt = Mz * cd.v;
+                o[O_PEN] = pen.v; o[O_N] = N.v; o[O_FX] = Fx.v; o[O_FY] = Fy.v; o[O_MZ] = Mz;
+                o[O_FORCE_X] = Fx.v; o[O_FORCE_Y] = Fyt.v; o[O_FORCE_Z] = Fz.v;
+                o[O_MOMENT_X] = 0.0; o[O_MOMENT_Y] = My; o[O_MOMENT_Z] = Mzt;
+                o[O_B] = b.v; o[O_H] = h.v;
+                o[O_E_POINT] = isfinite(q[R_GAP].v) ? q[R_E].v : NAN;
+                Nw[p] = N.v; ep[p] = o[O_E_POINT]; Fv[p] = Fz.v < 0 ? -Fz.v : 0.0;
+                wr[0] += Fyt.v;
+                wr[1] += Fz.v;
+                wr[2] += b.v * Fz.v - h.v * Fyt.v;
+                wr[3] += h.v * Fx.v + My;
+                wr[4] += -b.v * Fx.v + Mzt;
+            }
+            /* the load position: vertical-force weighted (the loaded point's, or the tread's) */
+            const double total = Fv[0] + Fv[1];
+            const double e0 = isfinite(ep[0]) ? ep[0] : 0.0, e1 = isfinite(ep[1]) ? ep[1] : 0.0;
+            double lead = Nw[1] > Nw[0] ? ep[1] : ep[0];
+            if (!isfinite(lead)) lead = e0;
+            WH(W_Q, i, s) = Q.v;
+            WH(W_Y, i, s) = Y.v;
+            WH(W_E, i, s) = total > 0 ? (Fv[0] * e0 + Fv[1] * e1) / total : lead;
+            g[s * m + i] = Q.v;
+            g[s * m + n + i] = Y.v;
+            if (D) {
+                const dual *load[2] = {&Q, &Y};
+                for (int c_out = 0; c_out < 2; c_out++) {
+                    const double *t = load[c_out]->d;
+                    double *row = D + (size_t)(s * m + c_out * n + i) * (8 * n);
+                    row[0 * m + i] = 0.5 * t[T_WMID] - t[T_PHIT] / d2;  /* z_L */
+                    row[1 * m + i] = 0.5 * t[T_WMID] + t[T_PHIT] / d2;  /* z_R */
+                    row[s * m + n + i] = -t[T_SHIFT];                    /* y_s */
+                    row[4 * n + s * m + i] = t[T_VZ];                    /* v_s */
+                    row[4 * n + s * m + n + i] = t[T_VY];                /* vy_s */
+                }
+            }
+        }
+        for (int k = 0; k < 5; k++) wrench[5 * i + k] = wr[k];
+    }
+}
+"""
+
+SOURCE = ("/* generated layout (contact3d_kernel.py) */\n" + _enum("R_", ROW) + _enum("P_", PARAMS)
+          + _enum("WS_", WHEELSET) + _enum("S_", SIDE) + _enum("O_", POINT_OUT)
+          + _enum("W_", WHEEL_OUT) + BODY)
+_P = ctypes.c_void_p
+SIGNATURES = {"contact3d_eval": [ctypes.c_int] + [_P] * 9}
+
+
+def library():
+    """The compiled library, or None (numpy path): compiled once per process."""
+    return tti_ckernels.load("tti_contact3d", SOURCE, SIGNATURES)
+
+
+class CompiledLaw:
+    """`contact3d_eval` bound to one table, with reused buffers whose addresses are taken once
+    (an address through numpy's ctypes costs ~1 µs, as much as the call). The buffers are
+    scratch: valid until the next call.
+
+    Args:
+        lib: the library (`library()`).
+        rows, rigid, params: the table's arrays in the module's layouts.
+    """
+
+    def __init__(self, lib, rows: np.ndarray, rigid: np.ndarray, params: np.ndarray):
+        self._fn = lib.contact3d_eval
+        self.rows, self.rigid, self.params = (np.ascontiguousarray(a, dtype=float)
+                                              for a in (rows, rigid, params))
+        self._table = tuple(tti_ckernels.ptr(a) for a in (self.rows, self.rigid, self.params))
+        self.n = None
+
+    def bind(self, n: int) -> None:
+        """Buffers for n wheelsets (kept while n stays)."""
+        if n == self.n:
+            return
+        self.n = n
+        self.ws = np.zeros((len(WHEELSET), n))
+        self.side = np.zeros((len(SIDE), n, 2))
+        self.resp = np.zeros(8 * n)
+        npt, nwh = 4 * n * len(POINT_OUT), 2 * n * len(WHEEL_OUT)
+        self.out = np.zeros(npt + nwh + 5 * n + 4 * n)
+        self.D = np.zeros((4 * n, 8 * n))
+        self.status = np.zeros(1, dtype=np.intc)
+        self.g = self.out[npt + nwh + 5 * n:]  # the rail loads (flat: rail, F|Fy, wheelset)
+        self._io = tuple(tti_ckernels.ptr(a) for a in (self.ws, self.side, self.resp, self.out))
+        self._D, self._status = tti_ckernels.ptr(self.D), tti_ckernels.ptr(self.status)
+
+    def run(self, derivatives: bool) -> int:
+        """Evaluate at the bound buffers' inputs; 0, or 1 + 2 i + s for a wheel off the table."""
+        self._fn(self.n, *self._table, *self._io, self._D if derivatives else None, self._status)
+        return int(self.status[0])
+
+    def shifts(self) -> np.ndarray:
+        """(n, 2) the last call's shifts (written before the table check)."""
+        n = self.n
+        start = 4 * n * len(POINT_OUT)
+        return self.out[start:start + 2 * n].reshape(n, 2)
+
+    def results(self) -> dict:
+        """A copy of the last call's outputs as named arrays: every POINT_OUT name (n, 2, 2),
+        every WHEEL_OUT name (n, 2), force and moment (n, 2, 2, 3) (track axes), offset
+        (n, 2, 2, 2) (b, h) and wrench (n, 5)."""
+        n, out = self.n, self.out.copy()
+        npt, nwh = 4 * n * len(POINT_OUT), 2 * n * len(WHEEL_OUT)
+        point = out[:npt].reshape(n, 2, 2, len(POINT_OUT))
+        wheel = out[npt:npt + nwh].reshape(len(WHEEL_OUT), n, 2)
+        res = {k: point[..., j] for j, k in enumerate(POINT_OUT)}
+        res.update({k: wheel[j] for j, k in enumerate(WHEEL_OUT)})
+        for name, first, count in (("force", "force_x", 3), ("moment", "moment_x", 3),
+                                   ("offset", "b", 2)):
+            j = POINT_OUT.index(first)
+            res[name] = point[..., j:j + count]
+        res["wrench"] = out[npt + nwh:npt + nwh + 5 * n].reshape(n, 5)
+        return res

@@ -8,8 +8,9 @@ both through the FMUs in this process. Per model: microseconds per macro step of
 loop (execution.run_loop) from the difference of two travels (2 m and 2 m + distance), so the
 set-up, the static start and one-off work inside the first steps (the 3D vehicle's stability
 check) drop out; and the split of a step into the vehicle FMU step, the track prediction, the
-master's contact solve (3D: and the contact law's evaluations inside it) and the track step
-(timers around the master's calls, differenced likewise). Fastest of --repeat pairs. The shared
+master's contact solve (3D: and the contact law's evaluations inside it), the track step and
+(3D) the exchange after it (the law at the track's response, or the solve's forces reused;
+`coupling3d.ContactSolver.reusable`) (timers around the master's calls, differenced likewise). Fastest of --repeat pairs. The shared
 machine's load average is printed: other jobs make the absolute numbers drift, the ratio less.
 benchmarks/step3d.py (the master-3D helper's) times whole runs including the set-up.
 """
@@ -42,6 +43,36 @@ def _wrap(owner, attr: str, label: str) -> None:
     setattr(owner, attr, timed)
 
 
+def _wrap_inside(owner, attr: str, label: str, outer: set) -> None:
+    """Like _wrap, counting only the calls made while `outer` is not empty (inside a solve)."""
+    fn = getattr(owner, attr)
+    clock = time.perf_counter
+
+    def timed(*a, **k):
+        if not outer:
+            return fn(*a, **k)
+        t0 = clock()
+        try:
+            return fn(*a, **k)
+        finally:
+            TOTAL[label] += clock() - t0
+
+    setattr(owner, attr, timed)
+
+
+def _mark(owner, attr: str, outer: set) -> None:
+    fn = getattr(owner, attr)
+
+    def marked(*a, **k):
+        outer.add(attr)
+        try:
+            return fn(*a, **k)
+        finally:
+            outer.discard(attr)
+
+    setattr(owner, attr, marked)
+
+
 def instrument() -> None:
     """Timers on the loop and on the master's calls of both models (labels shared: a 2D and
     a 3D run report the same parts)."""
@@ -56,13 +87,18 @@ def instrument() -> None:
     _wrap(coupling.Interaction, "step_track", "track step")
     _wrap(coupling3d.Interaction3D, "step_vehicles", "vehicle step")
     _wrap(system3d.System3D, "predict_rail", "track prediction")
+    solving: set = set()
+    _mark(coupling3d.ContactSolver, "solve", solving)
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
-    _wrap(contact3d.WheelRailContact, "evaluate", "  contact law evaluations")
+    # the law inside the solve: the compiled path's flat calls, the numpy path's evaluations
+    _wrap_inside(contact3d.FlatContact, "__call__", "  contact law evaluations", solving)
+    _wrap_inside(contact3d.WheelRailContact, "evaluate_numpy", "  contact law evaluations", solving)
     _wrap(coupling3d.Interaction3D, "step_track", "track step")
+    _wrap(coupling3d.Interaction3D, "exchange", "exchange (3D)")
 
 
 PARTS = ["vehicle step", "track prediction", "master contact solve",
-         "  contact law evaluations", "track step"]
+         "  contact law evaluations", "track step", "exchange (3D)"]
 
 
 def travel(model: str, distance: float) -> tuple[int, dict]:

@@ -384,36 +384,60 @@ class WheelRailContact:
 
 
 class FlatContact:
-    """The compiled law with the wheelsets, irregularity, rail roll and load positions fixed:
-    rail response (`Rails.flat` order) in, rail loads g (4n,: [rail][F|Fy][wheelset], the
-    contact solver's flat order) and their derivatives D = dg/d(response) (4n, 8n) out, into
-    the kernel's reused buffers; `forces()` builds the ContactForces of the last call only
-    (the contact solver needs them for its converged answer, not per iteration)."""
+    """The compiled law with the wheelsets, irregularity, rail roll and load positions fixed,
+    on flat arrays in the kernel's reused buffers (the contact solver's entry point):
+
+    - `__call__`: rail response (`Rails.flat` order) in, rail loads g (4n,: [rail][F|Fy]
+      [wheelset], the solver's flat order) out, and optionally D = dg/d(response) (4n, 8n);
+    - `newton`: with a linear rail model response = free + C x (`set_rail_model`), the
+      residual R = x − g(x) and the Newton update dx = (I − D C)^-1 R at the loads x;
+    - `forces()` builds the ContactForces of the last call only (the solver needs them for
+      its converged answer, not per iteration).
+    """
 
     def __init__(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity, roll,
                  vroll, e):
-        self.law, k = law, law.kernel
-        self.n = n = ws.y.shape[0]
-        k.bind(n)
+        self.law, self.kernel = law, law.kernel
+        k = self.kernel
+        k.bind(ws.y.shape[0])
         for j, name in enumerate(kernel.WHEELSET):
             k.ws[j] = getattr(ws, name)
         for j, value in enumerate((roll, vroll, e, irr.eta, irr.lat, irr.eta_rate, irr.lat_rate)):
             k.side[j] = value
-        self.D = k.D
+        self.D, self.g, self.dx = k.D, k.g, k.dx
 
     def __call__(self, response: np.ndarray, derivatives: bool = True) -> np.ndarray:
         """g (4n,) at the rail response (8n,) (a view of the scratch: use before the next call);
         D in self.D when `derivatives`. Raises ContactRangeError as the numpy law does."""
-        k = self.law.kernel
+        k = self.kernel
         k.resp[:] = response
-        status = k.run(derivatives)
-        if status:
-            raise self.law._range_error((status - 1) // 2, (status - 1) % 2, k.shifts())
+        self._check(k.run(derivatives))
         return k.g
+
+    def set_rail_model(self, free: np.ndarray, C: np.ndarray) -> None:
+        """response = free + C x: free (8n,) and C (8n, 4n) in the flat orders."""
+        self.kernel.free[:] = free
+        self.kernel.C[:] = C
+
+    def newton(self, x: np.ndarray) -> float:
+        """max |R| at the flat loads x (4n,); the update in self.dx (scratch), max |dx| in
+        self.dmax, the loads g(x) in self.g."""
+        k = self.kernel
+        k.x[:] = x
+        self._check(k.newton())
+        self.dmax = float(k.norm[1])
+        return float(k.norm[0])
+
+    def _check(self, status: int) -> None:
+        if status == -1:
+            raise CosimError("3D contact: singular Newton Jacobian I - D C (a rail model or "
+                             "contact state without stiffness)")
+        if status:
+            raise self.law._range_error((status - 1) // 2, (status - 1) % 2, self.kernel.shifts())
 
     def forces(self) -> ContactForces:
         """The ContactForces of the last call (a copy of the buffers)."""
-        r = self.law.kernel.results()
+        r = self.kernel.results()
         f = ContactForces(r["shift"], r["pen"], r["N"], (r["Fx"], r["Fy"], r["Mz"]), r["force"],
                           r["moment"], r["offset"], r["e_point"])
         # the kernel computed Q, Y, e and the wrench too: preset the cached properties

@@ -54,26 +54,28 @@ BODY = r"""
 #include <math.h>
 #include <string.h>
 
-/* A value with its derivatives along the five tangents of one wheel. */
+/* A value with its derivatives along the five tangents of one wheel. The tangent loops are
+   unrolled (the loader builds at -O2, which keeps them and spills the structs: 4x slower) */
 #define NT 5
+#define EACH_T _Pragma("GCC unroll 8") for (int k = 0; k < NT; k++)
 enum { T_WMID, T_PHIT, T_SHIFT, T_VZ, T_VY };
 typedef struct { double v, d[NT]; } dual;
 
-static dual cst(double v) { dual r; r.v = v; for (int k = 0; k < NT; k++) r.d[k] = 0.0; return r; }
+static dual cst(double v) { dual r; r.v = v; EACH_T r.d[k] = 0.0; return r; }
 static dual var(double v, int t) { dual r = cst(v); r.d[t] = 1.0; return r; }
-static dual add(dual a, dual b) { a.v += b.v; for (int k = 0; k < NT; k++) a.d[k] += b.d[k]; return a; }
-static dual sub(dual a, dual b) { a.v -= b.v; for (int k = 0; k < NT; k++) a.d[k] -= b.d[k]; return a; }
-static dual scale(dual a, double c) { a.v *= c; for (int k = 0; k < NT; k++) a.d[k] *= c; return a; }
+static dual add(dual a, dual b) { a.v += b.v; EACH_T a.d[k] += b.d[k]; return a; }
+static dual sub(dual a, dual b) { a.v -= b.v; EACH_T a.d[k] -= b.d[k]; return a; }
+static dual scale(dual a, double c) { a.v *= c; EACH_T a.d[k] *= c; return a; }
 static dual mul(dual a, dual b)
 {
     dual r; r.v = a.v * b.v;
-    for (int k = 0; k < NT; k++) r.d[k] = a.d[k] * b.v + a.v * b.d[k];
+    EACH_T r.d[k] = a.d[k] * b.v + a.v * b.d[k];
     return r;
 }
 static dual quot(dual a, dual b)
 {
     dual r; r.v = a.v / b.v;
-    for (int k = 0; k < NT; k++) r.d[k] = (a.d[k] - r.v * b.d[k]) / b.v;
+    EACH_T r.d[k] = (a.d[k] - r.v * b.d[k]) / b.v;
     return r;
 }
 static dual dcos(dual a) { dual r = scale(a, -sin(a.v)); r.v = cos(a.v); return r; }
@@ -194,7 +196,7 @@ void contact3d_eval(int n, const double *rows, const double *rigid, const double
                 if (limit > 0) {
                     dual F = cst(hypot(Fx.v, Fy.v));
                     if (F.v > 0)
-                        for (int k = 0; k < NT; k++) F.d[k] = (Fx.v * Fx.d[k] + Fy.v * Fy.d[k]) / F.v;
+                        EACH_T F.d[k] = (Fx.v * Fx.d[k] + Fy.v * Fy.d[k]) / F.v;
                     const dual u = quot(F, scale(N, mu));
                     if (u.v < 3) {
                         eps = scale(u, -1.0 / 3 + 2 * u.v / 27);
@@ -251,13 +253,69 @@ void contact3d_eval(int n, const double *rows, const double *rigid, const double
         for (int k = 0; k < 5; k++) wrench[5 * i + k] = wr[k];
     }
 }
+
+/* One Newton evaluation of the contact solve at the flat loads x (4n): the rail response
+   free + C x (C (8n, 4n)), the law there (out, D), the residual R = x - g, the Jacobian
+   J = I - D C and the update dx = J^-1 R (Gaussian elimination, partial pivoting, in the
+   scratch J); norm = (max |R|, max |dx|). status as contact3d_eval's, -1 for a singular J. */
+void contact3d_newton(int n, const double *rows, const double *rigid, const double *par,
+                      const double *ws, const double *side, const double *free, const double *C,
+                      const double *x, double *resp, double *out, double *D, double *J,
+                      double *R, double *dx, double *norm, int *status)
+{
+    const int m = 4 * n, mr = 8 * n;
+    for (int r = 0; r < mr; r++) {
+        double acc = free[r];
+        for (int c = 0; c < m; c++) acc += C[r * m + c] * x[c];
+        resp[r] = acc;
+    }
+    contact3d_eval(n, rows, rigid, par, ws, side, resp, out, D, status);
+    if (*status) return;
+    const double *g = out + (size_t)4 * n * O_COUNT + (size_t)W_COUNT * 2 * n + 5 * (size_t)n;
+    double rmax = 0.0;
+    for (int r = 0; r < m; r++) {
+        R[r] = x[r] - g[r];
+        dx[r] = R[r];
+        if (fabs(R[r]) > rmax) rmax = fabs(R[r]);
+        for (int c = 0; c < m; c++) {
+            double acc = (r == c) ? 1.0 : 0.0;
+            for (int k = 0; k < mr; k++) acc -= D[r * mr + k] * C[k * m + c];
+            J[r * m + c] = acc;
+        }
+    }
+    for (int c = 0; c < m; c++) {  /* forward elimination with row pivoting */
+        int p = c;
+        for (int r = c + 1; r < m; r++) if (fabs(J[r * m + c]) > fabs(J[p * m + c])) p = r;
+        if (J[p * m + c] == 0.0) { *status = -1; return; }
+        if (p != c) {
+            for (int k = 0; k < m; k++) { double t = J[c * m + k]; J[c * m + k] = J[p * m + k]; J[p * m + k] = t; }
+            double t = dx[c]; dx[c] = dx[p]; dx[p] = t;
+        }
+        for (int r = c + 1; r < m; r++) {
+            const double f = J[r * m + c] / J[c * m + c];
+            if (f == 0.0) continue;
+            for (int k = c; k < m; k++) J[r * m + k] -= f * J[c * m + k];
+            dx[r] -= f * dx[c];
+        }
+    }
+    double dmax = 0.0;
+    for (int r = m - 1; r >= 0; r--) {
+        double acc = dx[r];
+        for (int k = r + 1; k < m; k++) acc -= J[r * m + k] * dx[k];
+        dx[r] = acc / J[r * m + r];
+        if (fabs(dx[r]) > dmax) dmax = fabs(dx[r]);
+    }
+    norm[0] = rmax;
+    norm[1] = dmax;
+}
 """
 
 SOURCE = ("/* generated layout (contact3d_kernel.py) */\n" + _enum("R_", ROW) + _enum("P_", PARAMS)
           + _enum("WS_", WHEELSET) + _enum("S_", SIDE) + _enum("O_", POINT_OUT)
           + _enum("W_", WHEEL_OUT) + BODY)
 _P = ctypes.c_void_p
-SIGNATURES = {"contact3d_eval": [ctypes.c_int] + [_P] * 9}
+SIGNATURES = {"contact3d_eval": [ctypes.c_int] + [_P] * 9,
+              "contact3d_newton": [ctypes.c_int] + [_P] * 16}
 
 
 def library():
@@ -266,8 +324,8 @@ def library():
 
 
 class CompiledLaw:
-    """`contact3d_eval` bound to one table, with reused buffers whose addresses are taken once
-    (an address through numpy's ctypes costs ~1 µs, as much as the call). The buffers are
+    """The kernels bound to one table, with reused buffers whose addresses are taken once (an
+    address through numpy's ctypes costs ~1 µs, as much as the call). The buffers are
     scratch: valid until the next call.
 
     Args:
@@ -276,31 +334,46 @@ class CompiledLaw:
     """
 
     def __init__(self, lib, rows: np.ndarray, rigid: np.ndarray, params: np.ndarray):
-        self._fn = lib.contact3d_eval
+        self._eval, self._newton = lib.contact3d_eval, lib.contact3d_newton
         self.rows, self.rigid, self.params = (np.ascontiguousarray(a, dtype=float)
                                               for a in (rows, rigid, params))
         self._table = tuple(tti_ckernels.ptr(a) for a in (self.rows, self.rigid, self.params))
         self.n = None
 
     def bind(self, n: int) -> None:
-        """Buffers for n wheelsets (kept while n stays)."""
+        """Buffers for n wheelsets (kept while n stays): inputs ws, side, resp (the law) and
+        free, C, x (a Newton evaluation); outputs out (g its tail), D, R, dx, norm, status."""
         if n == self.n:
             return
         self.n = n
         self.ws = np.zeros((len(WHEELSET), n))
         self.side = np.zeros((len(SIDE), n, 2))
-        self.resp = np.zeros(8 * n)
+        self.resp, self.free, self.C = np.zeros(8 * n), np.zeros(8 * n), np.zeros((8 * n, 4 * n))
+        self.x, self.R, self.dx, self.J = np.zeros(4 * n), np.zeros(4 * n), np.zeros(4 * n), np.zeros((4 * n, 4 * n))
         npt, nwh = 4 * n * len(POINT_OUT), 2 * n * len(WHEEL_OUT)
         self.out = np.zeros(npt + nwh + 5 * n + 4 * n)
         self.D = np.zeros((4 * n, 8 * n))
+        self.norm = np.zeros(2)
         self.status = np.zeros(1, dtype=np.intc)
         self.g = self.out[npt + nwh + 5 * n:]  # the rail loads (flat: rail, F|Fy, wheelset)
-        self._io = tuple(tti_ckernels.ptr(a) for a in (self.ws, self.side, self.resp, self.out))
-        self._D, self._status = tti_ckernels.ptr(self.D), tti_ckernels.ptr(self.status)
+        p = tti_ckernels.ptr
+        law = (p(self.ws), p(self.side))
+        self._eval_args = (n, *self._table, *law, p(self.resp), p(self.out))
+        self._newton_args = (n, *self._table, *law, *map(p, (
+            self.free, self.C, self.x, self.resp, self.out, self.D, self.J, self.R, self.dx,
+            self.norm, self.status)))
+        self._D, self._status = p(self.D), p(self.status)
 
     def run(self, derivatives: bool) -> int:
-        """Evaluate at the bound buffers' inputs; 0, or 1 + 2 i + s for a wheel off the table."""
-        self._fn(self.n, *self._table, *self._io, self._D if derivatives else None, self._status)
+        """The law at the bound inputs (ws, side, resp); 0, or 1 + 2 i + s for a wheel off
+        the table."""
+        self._eval(*self._eval_args, self._D if derivatives else None, self._status)
+        return int(self.status[0])
+
+    def newton(self) -> int:
+        """A Newton evaluation at x (inputs ws, side, free, C): R, dx, norm, the law's outputs;
+        status as run's, -1 for a singular Jacobian."""
+        self._newton(*self._newton_args)
         return int(self.status[0])
 
     def shifts(self) -> np.ndarray:

@@ -140,9 +140,10 @@ class ContactSolver:
     """Newton on the per-wheel rail loads with a linear rail model (see the module).
 
     tol [N]: converged when no load changes by more than tol; max_iterations per solve.
-    With the compiled law (`WheelRailContact.flat`) every evaluation gives the analytic
-    derivatives and each iteration uses the Jacobian at its loads (Newton); on the numpy path
-    the finite-difference derivatives are kept across steps (a chord method).
+    With the compiled law (`WheelRailContact.flat`) every evaluation is one C call giving the
+    residual and the Newton update with the analytic Jacobian at its loads; on the numpy path
+    the finite-difference derivatives are kept across steps (a chord method). The iteration
+    (first guess, backtracking, stopping rule) is the same on both.
     """
 
     def __init__(self, tol: float = 1e-3, max_iterations: int = 40):
@@ -156,87 +157,65 @@ class ContactSolver:
         """Loads X = (F, Fy) (2, n, 2) with X = g(rails(X)); returns the ContactForces there."""
         n = X0.shape[1]
         C, free = self._compliance(pred, n), pred.free.flat()
-        flat = law.flat(ws, irr, roll, vroll, e)  # None: the numpy law
-        eye = np.eye(4 * n)
-        if flat is not None:
-            def g(x):  # rail loads at loads x, flat; the derivatives in flat.D
-                return flat(free + C @ x).copy(), None
-        else:
-            def g(x):
-                X = _unflat(x, n)
-                f = law.evaluate(ws, pred.rails(X[0], X[1], roll, vroll, e), irr)
-                return _flat(np.stack(f.rail_load)), f
-
-        J, fresh = None, False
+        flat = law.flat(ws, irr, roll, vroll, e)
+        model = (_NumpyNewton(self, law, ws, irr, pred, roll, vroll, e, C) if flat is None
+                 else _CompiledNewton(flat, free, C))
         x = _flat(X0)
-        gx, f = g(x)
-        R = x - gx
+        r = model.residual(x)
         for k in range(1, self.max_iterations + 1):
-            if J is None:
-                if flat is not None:
-                    D = flat.D
-                else:
-                    if self.D is None or not fresh and self.iterations > 4:
-                        X = _unflat(x, n)
-                        self.D = self._derivatives(law, ws, irr, pred.rails(X[0], X[1], roll,
-                                                                            vroll, e))
-                        fresh = True
-                    D = self.D
-                J = eye - D @ C
-            dx = np.linalg.solve(J, R)
-            if np.abs(dx).max() <= self.tol:  # the update x would get is below the tolerance:
-                break                         # x is converged (saves evaluating x - dx)
+            dx, dmax = model.update(x)
+            if dmax <= self.tol:  # the update x would get is below the tolerance:
+                break             # x is converged (saves evaluating x - dx)
             # backtracking on the residual: steep contact transitions (a point taking up
             # load within a table cell) would otherwise make the iteration cycle
-            r0, step = np.abs(R).max(), 1.0
+            r0, step = r, 1.0
             while True:
                 x_try = x - step * dx
                 try:
-                    g_try, f_try = g(x_try)
-                    r1 = np.abs(x_try - g_try).max()
+                    r = model.residual(x_try)
                 except ContactRangeError:  # a trial that throws a rail off the table: shorter
                     if step < 1 / 64:
                         raise
-                    g_try, r1 = None, np.inf
-                if g_try is not None and (r1 < r0 or step < 1 / 16 or r0 <= self.tol):
+                    r = None
+                if r is not None and (r < r0 or step < 1 / 16 or r0 <= self.tol):
                     break
                 step /= 2
-            x, gx, f = x_try, g_try, f_try
-            R = x - gx
-            if step * np.abs(dx).max() <= self.tol:
+            x = x_try
+            if step * dmax <= self.tol:
                 break
-            if flat is not None:
-                J = None  # Newton: the Jacobian at the new loads
-            elif k % 4 == 0 and not fresh:  # slow: the kept derivatives are stale, refresh them
-                self.D, J = None, None
-                self.iterations = k
+            model.accepted(k)
         else:
             raise CosimError(f"3D contact did not converge at t = {t:.6g} s in {k} iterations "
-                             f"(largest load update {np.abs(dx).max():.3g} N > {self.tol:.3g} N)")
+                             f"(largest load update {dmax:.3g} N > {self.tol:.3g} N)")
         self.iterations = k
-        if flat is not None:
-            f = flat.forces()  # (built once, for the converged loads)
-        self._answer = (f, free + C @ gx, roll, vroll, e)
+        f, g = model.answer()
+        self._answer = (f, free + C @ g, roll, vroll, e)
         return f
 
     def reusable(self, rails: Rails) -> ContactForces | None:
         """The last solve's ContactForces if `rails`, the track's response to those forces'
-        rail loads, is the prediction at them within REUSE_POSITION / REUSE_VELOCITY (z, y and
-        v, vy; the rail roll and its rate times each point's lever |e_point − e|), with the
-        same load positions; else None (then the law is evaluated at `rails`). Once per solve."""
+        rail loads, is the prediction at them: z, y and v, vy within REUSE_POSITION and
+        REUSE_VELOCITY, the same load positions, and the rail roll (and rate), which the solve
+        takes from the previous step, moving no loaded point by more than that (roll change
+        times the point's lever |e_point − e|) nor bringing an unloaded one into contact; else
+        None (the law is then evaluated at `rails`). Once per solve."""
         answer, self._answer = self._answer, None
         if answer is None:
             return None
         f, expected, roll, vroll, e = answer
+        if np.not_equal(rails.e, e).any():
+            return None
+        # (ufuncs only: numpy's Python-level helpers cost ~10 us each right after a track step)
+        lever = np.abs(f.e_point - np.asarray(e)[..., None])  # NaN where a wheel has no point
+        dz = lever * np.asarray(np.abs(np.subtract(rails.roll, roll)))[..., None]
+        dv = lever * np.asarray(np.abs(np.subtract(rails.vroll, vroll)))[..., None]
+        loaded = f.N > 0
+        if (((dz > REUSE_POSITION) | (dv > REUSE_VELOCITY)) & loaded).any() or (
+                (f.penetration + dz > 0) & ~loaded).any():
+            return None
         diff = np.abs(rails.flat() - expected)
         half = len(expected) // 2
         if diff[:half].max() > REUSE_POSITION or diff[half:].max() > REUSE_VELOCITY:
-            return None
-        if not np.array_equal(np.broadcast_to(rails.e, f.Q.shape), np.broadcast_to(e, f.Q.shape)):
-            return None
-        lever = np.abs(np.nan_to_num(f.e_point - np.asarray(e, dtype=float)[..., None])).max(-1)
-        if ((lever * np.abs(np.subtract(rails.roll, roll))).max() > REUSE_POSITION
-                or (lever * np.abs(np.subtract(rails.vroll, vroll))).max() > REUSE_VELOCITY):
             return None
         return f
 
@@ -282,6 +261,66 @@ class ContactSolver:
                     row = _flat_index(s_out, c_out, np.arange(n), n)
                     D[row, col] = dg[c_out, :, s_out]
         return D
+
+
+class _CompiledNewton:
+    """The compiled path's evaluations: one kernel call per residual gives the update too."""
+
+    def __init__(self, flat, free, C):
+        self.flat = flat
+        flat.set_rail_model(free, C)
+
+    def residual(self, x) -> float:
+        """max |x − g(x)| (the update at x is computed with it)."""
+        return self.flat.newton(x)
+
+    def update(self, x):
+        """(dx, max |dx|): Newton's update at the last evaluated loads (= x)."""
+        return self.flat.dx.copy(), self.flat.dmax
+
+    def accepted(self, k) -> None:
+        """(Newton: the next update uses the Jacobian at the new loads, nothing to keep.)"""
+
+    def answer(self):
+        return self.flat.forces(), self.flat.g.copy()
+
+
+class _NumpyNewton:
+    """The numpy path's evaluations: the law per residual, the finite-difference derivatives
+    kept across steps (chord) and refreshed when stale."""
+
+    def __init__(self, solver, law, ws, irr, pred, roll, vroll, e, C):
+        self.solver, self.law, self.ws, self.irr, self.pred = solver, law, ws, irr, pred
+        self.rail_state, self.C = (roll, vroll, e), C
+        self.J, self.fresh = None, False
+
+    def _rails(self, x):
+        X = _unflat(x, self.C.shape[1] // 4)
+        return self.pred.rails(X[0], X[1], *self.rail_state)
+
+    def residual(self, x) -> float:
+        self.f = self.law.evaluate(self.ws, self._rails(x), self.irr)
+        self.g = _flat(np.stack(self.f.rail_load))
+        self.R = x - self.g
+        return float(np.abs(self.R).max())
+
+    def update(self, x):
+        solver = self.solver
+        if self.J is None:
+            if solver.D is None or not self.fresh and solver.iterations > 4:
+                solver.D = solver._derivatives(self.law, self.ws, self.irr, self._rails(x))
+                self.fresh = True
+            self.J = np.eye(len(x)) - solver.D @ self.C
+        dx = np.linalg.solve(self.J, self.R)
+        return dx, float(np.abs(dx).max())
+
+    def accepted(self, k) -> None:
+        if k % 4 == 0 and not self.fresh:  # slow: the kept derivatives are stale, refresh them
+            self.solver.D, self.J = None, None
+            self.solver.iterations = k
+
+    def answer(self):
+        return self.f, self.g
 
 
 def _tiled(arrays, m):

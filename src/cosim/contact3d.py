@@ -25,6 +25,11 @@ Per wheel it also gives Q (vertical wheel load, −ΣF_z), Y (lateral force of t
 rail, +y), the derailment coefficient σY/Q (σ = −1 left, +1 right: positive when the wheel
 pushes its rail outward, i.e. flange contact) and per wheelset H = Y_left + Y_right.
 
+`evaluate` runs the law compiled (`contact3d_kernel`, C through ctypes, with the analytic
+derivatives of the rail loads for the contact solver's Newton: `flat`, `FlatContact`) where a C
+compiler is found, else `evaluate_numpy`, the reference (the same to round-off; the tests
+compare both).
+
 Arrays: per wheelset (n,), per wheel (n, 2) [wheelset, side 0 = left, 1 = right], per point
 (n, 2, 2) [wheelset, side, point 0 = field-side/tread, 1 = flange side]. Stated
 approximations (docs/3d.md): rigid zero-yaw geometry per side at the side's own shift;

@@ -11,13 +11,22 @@ Per step (docs/coupling.md, section "3D"):
 3. **The contact of the step** is solved so that the rail response the force law sees is the
    one the forces produce: Newton on the per-wheel rail loads X = (F, Fy),
    R(X) = X − g(rails(X)) with g the force law (`contact3d.py`); the creep forces depend on
-   the rail velocities, hence on X through Cv. The Jacobian I − Dz C − Dv Cv uses the force
-   law's derivatives D by finite differences (block-diagonal per wheelset, one stacked
-   evaluation), kept from step to step while Newton converges in a few iterations (a chord
-   method: the answer is the same, only the iteration count changes). Newton stops when the
-   next update would be at most the tolerance, from loads extrapolated over the last two steps.
+   the rail velocities, hence on X through Cv. The Jacobian is I − Dz C − Dv Cv with D the
+   force law's derivatives (block-diagonal per wheelset). With the compiled law
+   (`contact3d_kernel`) one C call per Newton evaluation gives the residual and the update
+   with the analytic D at that iterate (Newton); on the numpy path D is taken by finite
+   differences (one stacked evaluation) and kept from step to step while Newton converges in
+   a few iterations (a chord method: the answer is the same, only the iteration count
+   changes). Newton stops when the next update would be at most the tolerance, from loads
+   extrapolated over the last two steps.
 4. **One track step** with those loads; the exchange is the force law at the responses the
-   track reports (consistent with what the vehicle gets next).
+   track reports (consistent with what the vehicle gets next), or the solve's forces
+   themselves where those responses are the prediction at their loads (`ContactSolver.
+   reusable`: z, y within REUSE_POSITION = 1e-13 m, v, vy within REUSE_VELOCITY = 1e-9 m/s,
+   i.e. <= ~2e-4 N of force; the same load positions; the rail roll, taken from the previous
+   step by the solve, moving no loaded point by more than that). On a linear track z, y, v,
+   vy agree to round-off; the rail roll decides: with one point per wheel the forces are
+   reused, in two-point contact (the default S1002/UIC60 case) the law is evaluated.
 
 `Exact3D` reads the prediction from the track's optional outputs (contract v2); `Iterative3D`
 is the fallback for tracks without them: the compliance is measured once by stepping from a

@@ -96,8 +96,10 @@ def _assert_same(a, b):
         scale = np.nanmax(np.abs(y)) if np.isfinite(y).any() else 0.0
         np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9 * scale, equal_nan=True,
                                    err_msg=name)
-    for x, y in zip(a.creep, b.creep):
-        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9 * np.abs(y).max())
+    for x, y in (*zip(a.creep, b.creep), *zip(a.roll_lever, b.roll_lever)):
+        finite = np.isfinite(y)
+        scale = np.abs(y[finite]).max() if finite.any() else 0.0
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9 * scale)
 
 
 @needs_c

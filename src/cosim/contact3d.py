@@ -144,6 +144,7 @@ class ContactForces:
     moment: np.ndarray         # (n, 2, 2, 3) spin moment on the wheel, track axes [N.m]
     offset: np.ndarray         # (n, 2, 2, 2) contact point from the wheelset centre (b, h) [m]
     e_point: np.ndarray        # (n, 2, 2) lateral position on the rail head [m]
+    rail_e: np.ndarray | float = 0.0  # (n, 2) load positions the rail response was at [m]
 
     @cached_property  # (read many times per step: Newton residual, loads, records)
     def Q(self) -> np.ndarray:
@@ -179,6 +180,18 @@ class ContactForces:
         lead = np.where(np.isfinite(lead), lead, np.nan_to_num(self.e_point[..., 0]))
         return np.where(total > 0, (Fv * np.nan_to_num(self.e_point)).sum(-1) /
                         np.where(total > 0, total, 1.0), lead)
+
+    @cached_property
+    def roll_lever(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lever, clearance) (n, 2) per wheel: the largest |e_point − rail_e| of its loaded
+        points [m] (a change Δθ of the rail roll moves them by Δθ·lever toward the rail) and
+        the smallest roll change that brings an unloaded point into contact, −pen/|e_point −
+        rail_e| [rad] (inf: none)."""
+        arm = np.abs(self.e_point - np.asarray(self.rail_e)[..., None])  # NaN: no point
+        loaded = self.N > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach = np.where(~loaded & (arm > 0), -self.penetration / arm, np.inf)
+        return np.where(loaded, arm, 0.0).max(-1), reach.min(-1)
 
     @property
     def rail_load(self) -> tuple[np.ndarray, np.ndarray]:
@@ -358,7 +371,7 @@ class WheelRailContact:
         offset = np.empty(N.shape + (2,))
         offset[..., 0], offset[..., 1] = b, h
         return ContactForces(shift, pen, N, (Fx, Fy, Mz), force, moment, offset,
-                             np.where(np.isfinite(gap), e_p, np.nan))
+                             np.where(np.isfinite(gap), e_p, np.nan), rails.e)
 
     # --- static start -----------------------------------------------------------------------
     def compression(self, Q) -> np.ndarray:
@@ -443,8 +456,11 @@ class FlatContact:
     def forces(self) -> ContactForces:
         """The ContactForces of the last call (a copy of the buffers)."""
         r = self.kernel.results()
+        k = self.kernel
         f = ContactForces(r["shift"], r["pen"], r["N"], (r["Fx"], r["Fy"], r["Mz"]), r["force"],
-                          r["moment"], r["offset"], r["e_point"])
-        # the kernel computed Q, Y, e and the wrench too: preset the cached properties
-        f.__dict__.update(Q=r["Q"], Y=r["Y"], e=r["e"], wrench=r["wrench"])
+                          r["moment"], r["offset"], r["e_point"], k.side[kernel.SIDE.index("e")].copy())
+        # the kernel computed Q, Y, e, the wrench and the roll lever too: preset the cached
+        # properties
+        f.__dict__.update(Q=r["Q"], Y=r["Y"], e=r["e"], wrench=r["wrench"],
+                          roll_lever=(r["lever"], r["clearance"]))
         return f

@@ -43,7 +43,7 @@ WHEELSET = ("y", "z", "roll", "yaw", "vy", "vz", "vroll", "vyaw", "vpitch")
 SIDE = ("roll", "vroll", "e", "eta", "lat", "eta_rate", "lat_rate")
 POINT_OUT = ("pen", "N", "Fx", "Fy", "Mz", "force_x", "force_y", "force_z", "moment_x",
              "moment_y", "moment_z", "b", "h", "e_point")
-WHEEL_OUT = ("shift", "Q", "Y", "e")
+WHEEL_OUT = ("shift", "Q", "Y", "e", "lever", "clearance")
 
 
 def _enum(prefix: str, names) -> str:
@@ -150,7 +150,7 @@ void contact3d_eval(int n, const double *rows, const double *rigid, const double
             dual rvy = var(VEL(s, 1, i) + SD(S_LAT_RATE, i, s), T_VY);
             dual rvz0 = var(VEL(s, 0, i) + SD(S_ETA_RATE, i, s), T_VZ);
             dual Q = cst(0.0), Y = cst(0.0);
-            double Nw[2], ep[2], Fv[2];
+            double Nw[2], ep[2], Fv[2], lever = 0.0, clearance = INFINITY;
             for (int p = 0; p < 2; p++) {
                 dual q[R_COUNT];
                 const double *row = rows + ((size_t)(c * 2 + s) * 2 + p) * R_COUNT;
@@ -221,6 +221,11 @@ void contact3d_eval(int n, const double *rows, const double *rigid, const double
                 o[O_B] = b.v; o[O_H] = h.v;
                 o[O_E_POINT] = isfinite(q[R_GAP].v) ? q[R_E].v : NAN;
                 Nw[p] = N.v; ep[p] = o[O_E_POINT]; Fv[p] = Fz.v < 0 ? -Fz.v : 0.0;
+                /* the rail roll's reach (ContactForces.roll_lever) */
+                const double arm = fabs(de.v);
+                if (N.v > 0) { if (arm > lever) lever = arm; }
+                else if (isfinite(q[R_GAP].v) && arm > 0 && -pen.v / arm < clearance)
+                    clearance = -pen.v / arm;
                 wr[0] += Fyt.v;
                 wr[1] += Fz.v;
                 wr[2] += b.v * Fz.v - h.v * Fyt.v;
@@ -235,6 +240,8 @@ void contact3d_eval(int n, const double *rows, const double *rigid, const double
             WH(W_Q, i, s) = Q.v;
             WH(W_Y, i, s) = Y.v;
             WH(W_E, i, s) = total > 0 ? (Fv[0] * e0 + Fv[1] * e1) / total : lead;
+            WH(W_LEVER, i, s) = lever;
+            WH(W_CLEARANCE, i, s) = clearance;
             g[s * m + i] = Q.v;
             g[s * m + n + i] = Y.v;
             if (D) {

@@ -212,15 +212,14 @@ class ContactSolver:
         if answer is None:
             return None
         f, expected, roll, vroll, e = answer
-        if np.not_equal(rails.e, e).any():
+        # (few ufuncs on (n, 2) arrays: numpy calls cost ~2 us each right after a track step;
+        # the roll first, what fails in two-point contact)
+        lever, clearance = f.roll_lever
+        droll = np.abs(np.subtract(rails.roll, roll))
+        if ((droll * lever > REUSE_POSITION).any() or (droll > clearance).any()
+                or (np.abs(np.subtract(rails.vroll, vroll)) * lever > REUSE_VELOCITY).any()):
             return None
-        # (ufuncs only: numpy's Python-level helpers cost ~10 us each right after a track step)
-        lever = np.abs(f.e_point - np.asarray(e)[..., None])  # NaN where a wheel has no point
-        dz = lever * np.asarray(np.abs(np.subtract(rails.roll, roll)))[..., None]
-        dv = lever * np.asarray(np.abs(np.subtract(rails.vroll, vroll)))[..., None]
-        loaded = f.N > 0
-        if (((dz > REUSE_POSITION) | (dv > REUSE_VELOCITY)) & loaded).any() or (
-                (f.penetration + dz > 0) & ~loaded).any():
+        if np.not_equal(rails.e, e).any():
             return None
         diff = np.abs(rails.flat() - expected)
         half = len(expected) // 2

@@ -227,6 +227,13 @@ def test_newton_solves_agree_on_both_paths_and_reuse_is_checked(tables):
                   dict(roll=roll + 1e-8), dict(e=e + 1e-6)):
         a.solve(compiled, ws, irr, pred, X0, roll, vroll, e)
         assert a.reusable(Rails(**{**rails.__dict__, **moved})) is None, moved
+        # the exchange's forces there: the law evaluated at the moved response
+        moved_rails = Rails(**{**rails.__dict__, **moved})
+        a.solve(compiled, ws, irr, pred, X0, roll, vroll, e)
+        _assert_same(a.forces_at(ws, irr, moved_rails),
+                     compiled.evaluate_numpy(ws, moved_rails, irr))
+    solved = a.solve(compiled, ws, irr, pred, X0, roll, vroll, e)
+    assert a.forces_at(ws, irr, rails) is solved  # reused at the prediction
 
 
 @needs_c

@@ -415,14 +415,30 @@ class FlatContact:
 
     def __init__(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity, roll,
                  vroll, e):
-        self.law, self.kernel = law, law.kernel
+        self.law, self.kernel, self.ws, self.irr = law, law.kernel, ws, irr
+        self._bind(roll, vroll, e)
         k = self.kernel
-        k.bind(ws.y.shape[0])
-        for j, name in enumerate(kernel.WHEELSET):
-            k.ws[j] = getattr(ws, name)
+        self.D, self.g, self.dx = k.D, k.g, k.dx
+
+    def _bind(self, roll, vroll, e) -> None:
+        k = self.kernel
+        k.bind(self.ws.y.shape[0])
+        k.owner = self  # (the buffers hold this one's inputs)
+        k.ws[:] = tuple(getattr(self.ws, name) for name in kernel.WHEELSET)  # (one copy)
+        irr = self.irr
         for j, value in enumerate((roll, vroll, e, irr.eta, irr.lat, irr.eta_rate, irr.lat_rate)):
             k.side[j] = value
-        self.D, self.g, self.dx = k.D, k.g, k.dx
+
+    def at(self, rails: Rails) -> ContactForces:
+        """The ContactForces at `rails` (its roll, vroll and e too) for these wheelsets and
+        irregularity: `evaluate` without packing the wheelsets again."""
+        k = self.kernel
+        if getattr(k, "owner", None) is self:
+            k.side[0], k.side[1], k.side[2] = rails.roll, rails.vroll, rails.e
+        else:
+            self._bind(rails.roll, rails.vroll, rails.e)
+        self(rails.flat(), derivatives=False)
+        return self.forces()
 
     def __call__(self, response: np.ndarray, derivatives: bool = True) -> np.ndarray:
         """g (4n,) at the rail response (8n,) (a view of the scratch: use before the next call);
@@ -454,13 +470,17 @@ class FlatContact:
             raise self.law._range_error((status - 1) // 2, (status - 1) % 2, self.kernel.shifts())
 
     def forces(self) -> ContactForces:
-        """The ContactForces of the last call (a copy of the buffers)."""
-        r = self.kernel.results()
+        """The ContactForces of the last call (views of one copy of the buffers)."""
         k = self.kernel
-        f = ContactForces(r["shift"], r["pen"], r["N"], (r["Fx"], r["Fy"], r["Mz"]), r["force"],
-                          r["moment"], r["offset"], r["e_point"], k.side[kernel.SIDE.index("e")].copy())
+        point, wheel, wrench = k.results()
+        P, W = kernel.POINT, kernel.WHEEL
+        fx, mx, b = P["force_x"], P["moment_x"], P["b"]
+        f = ContactForces(wheel[W["shift"]], point[..., P["pen"]], point[..., P["N"]],
+                          (point[..., P["Fx"]], point[..., P["Fy"]], point[..., P["Mz"]]),
+                          point[..., fx:fx + 3], point[..., mx:mx + 3], point[..., b:b + 2],
+                          point[..., P["e_point"]], k.side[kernel.SIDE.index("e")].copy())
         # the kernel computed Q, Y, e, the wrench and the roll lever too: preset the cached
         # properties
-        f.__dict__.update(Q=r["Q"], Y=r["Y"], e=r["e"], wrench=r["wrench"],
-                          roll_lever=(r["lever"], r["clearance"]))
+        f.__dict__.update(Q=wheel[W["Q"]], Y=wheel[W["Y"]], e=wheel[W["e"]], wrench=wrench,
+                          roll_lever=(wheel[W["lever"]], wheel[W["clearance"]]))
         return f

@@ -44,6 +44,8 @@ SIDE = ("roll", "vroll", "e", "eta", "lat", "eta_rate", "lat_rate")
 POINT_OUT = ("pen", "N", "Fx", "Fy", "Mz", "force_x", "force_y", "force_z", "moment_x",
              "moment_y", "moment_z", "b", "h", "e_point")
 WHEEL_OUT = ("shift", "Q", "Y", "e", "lever", "clearance")
+POINT = {name: j for j, name in enumerate(POINT_OUT)}
+WHEEL = {name: j for j, name in enumerate(WHEEL_OUT)}
 
 
 def _enum(prefix: str, names) -> str:
@@ -389,19 +391,11 @@ class CompiledLaw:
         start = 4 * n * len(POINT_OUT)
         return self.out[start:start + 2 * n].reshape(n, 2)
 
-    def results(self) -> dict:
-        """A copy of the last call's outputs as named arrays: every POINT_OUT name (n, 2, 2),
-        every WHEEL_OUT name (n, 2), force and moment (n, 2, 2, 3) (track axes), offset
-        (n, 2, 2, 2) (b, h) and wrench (n, 5)."""
+    def results(self) -> tuple:
+        """A copy of the last call's outputs: per point (n, 2, 2, len(POINT_OUT)) (indices
+        POINT), per wheel (len(WHEEL_OUT), n, 2) (indices WHEEL), the wrench (n, 5)."""
         n, out = self.n, self.out.copy()
         npt, nwh = 4 * n * len(POINT_OUT), 2 * n * len(WHEEL_OUT)
-        point = out[:npt].reshape(n, 2, 2, len(POINT_OUT))
-        wheel = out[npt:npt + nwh].reshape(len(WHEEL_OUT), n, 2)
-        res = {k: point[..., j] for j, k in enumerate(POINT_OUT)}
-        res.update({k: wheel[j] for j, k in enumerate(WHEEL_OUT)})
-        for name, first, count in (("force", "force_x", 3), ("moment", "moment_x", 3),
-                                   ("offset", "b", 2)):
-            j = POINT_OUT.index(first)
-            res[name] = point[..., j:j + count]
-        res["wrench"] = out[npt + nwh:npt + nwh + 5 * n].reshape(n, 5)
-        return res
+        return (out[:npt].reshape(n, 2, 2, len(POINT_OUT)),
+                out[npt:npt + nwh].reshape(len(WHEEL_OUT), n, 2),
+                out[npt + nwh:npt + nwh + 5 * n].reshape(n, 5))

@@ -138,11 +138,13 @@ class Interaction3D:
         self.system.step_track(t, dt)
         return self.system.rail()
 
-    def exchange(self, x, ws, rails, irr, forces: ContactForces | None = None) -> Exchange3D:
-        """The exchange at (x, ws, rails, irr): `forces` if given (the contact solver's answer
-        that `ContactSolver.reusable` accepted for these rails), else the law evaluated there."""
-        return Exchange3D(x, ws, rails, irr,
-                          self.law.evaluate(ws, rails, irr) if forces is None else forces)
+    def exchange(self, x, ws, rails, irr, solver: "ContactSolver | None" = None) -> Exchange3D:
+        """The exchange at (x, ws, rails, irr): the law evaluated there, or after a contact
+        solve of this step `solver.forces_at` (its forces reused where `rails` is its
+        prediction)."""
+        forces = (self.law.evaluate(ws, rails, irr) if solver is None
+                  else solver.forces_at(ws, irr, rails))
+        return Exchange3D(x, ws, rails, irr, forces)
 
 
 class ContactSolver:
@@ -198,7 +200,7 @@ class ContactSolver:
                              f"(largest load update {dmax:.3g} N > {self.tol:.3g} N)")
         self.iterations = k
         f, g = model.answer()
-        self._answer = (f, free + C @ g, roll, vroll, e)
+        self._answer = (f, free + C @ g, roll, vroll, e, (law, ws, irr, flat))
         return f
 
     def reusable(self, rails: Rails) -> ContactForces | None:
@@ -211,7 +213,7 @@ class ContactSolver:
         answer, self._answer = self._answer, None
         if answer is None:
             return None
-        f, expected, roll, vroll, e = answer
+        f, expected, roll, vroll, e, _ = answer
         # (few ufuncs on (n, 2) arrays: numpy calls cost ~2 us each right after a track step;
         # the roll first, what fails in two-point contact)
         lever, clearance = f.roll_lever
@@ -226,6 +228,19 @@ class ContactSolver:
         if diff[:half].max() > REUSE_POSITION or diff[half:].max() > REUSE_VELOCITY:
             return None
         return f
+
+    def forces_at(self, ws: Wheelsets, irr: RailIrregularity, rails: Rails) -> ContactForces:
+        """The force law at the track's response `rails` after the last solve: its forces if
+        `reusable(rails)`, else evaluated (for the solve's own ws and irr, with the compiled
+        law's inputs kept from the solve)."""
+        answer = self._answer
+        f = self.reusable(rails)
+        if f is not None:
+            return f
+        law, ws_solved, irr_solved, flat = answer[-1]
+        if flat is None or ws is not ws_solved or irr is not irr_solved:
+            return law.evaluate(ws, rails, irr)
+        return flat.at(rails)
 
     @staticmethod
     def _compliance(pred: Prediction, n: int) -> np.ndarray:
@@ -344,7 +359,7 @@ def _flat_index(s, comp, j, n):
 
 def _flat(X) -> np.ndarray:
     """(2: comp, n, 2: rail) -> flat (rail, comp, slot)."""
-    return np.transpose(X, (2, 0, 1)).ravel()
+    return X.transpose(2, 0, 1).ravel()
 
 
 def _unflat(v, n) -> np.ndarray:
@@ -422,7 +437,7 @@ class Exact3D(CouplingScheme3D):
         rails = io.step_track(t, dt, x, e, X[0], X[1])
         self.iterations.append(1)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr, self.solver.reusable(rails))
+        return io.exchange(x, ws, rails, irr, self.solver)
 
 
 class Iterative3D(CouplingScheme3D):
@@ -473,7 +488,7 @@ class Iterative3D(CouplingScheme3D):
             track.restore_state()
         self.iterations.append(k)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr, self.solver.reusable(rails))
+        return io.exchange(x, ws, rails, irr, self.solver)
 
 
 def probe_compliance3d(io: Interaction3D, t: float, dt: float, now: Exchange3D):

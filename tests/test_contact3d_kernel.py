@@ -352,3 +352,16 @@ def test_numpy_fallback_when_kernels_are_off(tables):
     dz = law.compression(np.full((1, 2), 76e3))[:, 0]
     ref = law.evaluate(Wheelsets.at_rest(1, y=2e-3, z=dz), Rails.rigid(1), RailIrregularity.none(1))
     assert Q == pytest.approx(ref.Q, rel=1e-9)
+
+
+@needs_c
+def test_a_compiled_law_pickles(tables):
+    """A law travels to another process (a sweep's worker, a deep copy) with its kernel."""
+    import pickle
+
+    law = WheelRailContact(tables["cone"], V, MU)
+    copy = pickle.loads(pickle.dumps(law))
+    assert copy.kernel is not None and copy.kernel is not law.kernel
+    rng = np.random.default_rng(2)
+    ws, rails, irr = _case(law, rng, rng.uniform(-3e-3, 3e-3, 3), np.full(3, 6e-5))
+    _assert_same(copy.evaluate(ws, rails, irr), law.evaluate(ws, rails, irr))

@@ -417,8 +417,10 @@ class FlatContact:
                  vroll, e):
         self.law, self.kernel, self.ws, self.irr = law, law.kernel, ws, irr
         self._bind(roll, vroll, e)
-        k = self.kernel
-        self.D, self.g, self.dx = k.D, k.g, k.dx
+
+    D = property(lambda self: self.kernel.D, doc="dg/d(response) (4n, 8n) of the last call")
+    g = property(lambda self: self.kernel.g, doc="rail loads g (4n,) of the last call")
+    dx = property(lambda self: self.kernel.dx, doc="Newton update (4n,) of the last newton()")
 
     def _bind(self, roll, vroll, e) -> None:
         k = self.kernel
@@ -433,7 +435,7 @@ class FlatContact:
         """The ContactForces at `rails` (its roll, vroll and e too) for these wheelsets and
         irregularity: `evaluate` without packing the wheelsets again."""
         k = self.kernel
-        if getattr(k, "owner", None) is self:
+        if k.owner is self:
             k.side[0], k.side[1], k.side[2] = rails.roll, rails.vroll, rails.e
         else:
             self._bind(rails.roll, rails.vroll, rails.e)

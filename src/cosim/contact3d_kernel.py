@@ -9,7 +9,15 @@ to the rail response (z, y, v, vy per side): forward mode with five tangents per
 (w̄, φ_t, the shift, the rail's vertical and lateral velocity at the wheel), carried through
 the same operations as the values (the `dual` type below), then mapped to the rail inputs
 (z_L, z_R through w̄ = (w_L + w_R)/2 and φ_t = (w_R − w_L)/2d; y through shift = y_ws − y − lat;
-v, vy one to one). The numpy law stays the reference and the fallback (tests compare both).
+v, vy one to one). `contact3d_newton` is one evaluation of the contact solver's Newton
+(`coupling3d.ContactSolver`): the rail response free + C x of a linear rail model, the law
+there, the residual x − g, the Jacobian I − D C and the update (Gaussian elimination with
+partial pivoting, 4n unknowns), so that an iteration costs one call. The numpy law stays the
+reference and the fallback (tests compare both).
+
+Measured (4 wheelsets, 16 points): one evaluation ~3 µs of C (the tangent loops must be
+unrolled: at the loader's -O2 gcc keeps them and spills the dual numbers, 11 µs), ~5 µs with
+the ctypes call, against ~190 µs for the numpy law.
 
 Layouts (all float64, C order):
     rows (n_rows, 2 sides, 2 points, len(ROW)): the table's per-row point quantities;
@@ -348,13 +356,19 @@ class CompiledLaw:
                                               for a in (rows, rigid, params))
         self._table = tuple(tti_ckernels.ptr(a) for a in (self.rows, self.rigid, self.params))
         self.n = None
+        self.owner = None  # the FlatContact whose inputs the buffers hold
+
+    def __reduce__(self):
+        """Pickled as its arrays (a ctypes library does not pickle): rebuilt with the
+        receiving process's library, or None there (its numpy path)."""
+        return _rebuild, (self.rows, self.rigid, self.params)
 
     def bind(self, n: int) -> None:
         """Buffers for n wheelsets (kept while n stays): inputs ws, side, resp (the law) and
         free, C, x (a Newton evaluation); outputs out (g its tail), D, R, dx, norm, status."""
         if n == self.n:
             return
-        self.n = n
+        self.n, self.owner = n, None
         self.ws = np.zeros((len(WHEELSET), n))
         self.side = np.zeros((len(SIDE), n, 2))
         self.resp, self.free, self.C = np.zeros(8 * n), np.zeros(8 * n), np.zeros((8 * n, 4 * n))
@@ -399,3 +413,8 @@ class CompiledLaw:
         return (out[:npt].reshape(n, 2, 2, len(POINT_OUT)),
                 out[npt:npt + nwh].reshape(len(WHEEL_OUT), n, 2),
                 out[npt + nwh:npt + nwh + 5 * n].reshape(n, 5))
+
+
+def _rebuild(rows, rigid, params) -> CompiledLaw | None:
+    lib = library()
+    return None if lib is None else CompiledLaw(lib, rows, rigid, params)

@@ -90,9 +90,9 @@ def instrument() -> None:
     solving: set = set()
     _mark(coupling3d.ContactSolver, "solve", solving)
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
-    # the law inside the solve: the compiled path's Newton calls (law, Jacobian and update in
-    # one C call), the numpy path's evaluations
-    _wrap_inside(contact3d.FlatContact, "newton", "  contact law evaluations", solving)
+    # the law inside the solve: the compiled path's one C call (the whole Newton with the law
+    # and its Jacobian), the numpy path's evaluations
+    _wrap_inside(contact3d.FlatContact, "solve", "  contact law evaluations", solving)
     _wrap_inside(contact3d.WheelRailContact, "evaluate_numpy", "  contact law evaluations", solving)
     _wrap(coupling3d.Interaction3D, "step_track", "track step")
     _wrap(coupling3d.Interaction3D, "exchange", "exchange (3D)")

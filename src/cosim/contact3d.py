@@ -407,8 +407,8 @@ class FlatContact:
 
     - `__call__`: rail response (`Rails.flat` order) in, rail loads g (4n,: [rail][F|Fy]
       [wheelset], the solver's flat order) out, and optionally D = dg/d(response) (4n, 8n);
-    - `newton`: with a linear rail model response = free + C x (`set_rail_model`), the
-      residual R = x − g(x) and the Newton update dx = (I − D C)^-1 R at the loads x;
+    - `solve`: with a linear rail model response = free + C x (`set_rail_model`), the loads
+      x = g(x) by Newton (Jacobian I − D C), the whole iteration in one call;
     - `forces()` builds the ContactForces of the last call only (the solver needs them for
       its converged answer, not per iteration).
     """
@@ -420,7 +420,8 @@ class FlatContact:
 
     D = property(lambda self: self.kernel.D, doc="dg/d(response) (4n, 8n) of the last call")
     g = property(lambda self: self.kernel.g, doc="rail loads g (4n,) of the last call")
-    dx = property(lambda self: self.kernel.dx, doc="Newton update (4n,) of the last newton()")
+    expected = property(lambda self: self.kernel.expected,
+                        doc="free + C g (8n,) at the last solve's loads g")
 
     def _bind(self, roll, vroll, e) -> None:
         k = self.kernel
@@ -455,14 +456,18 @@ class FlatContact:
         self.kernel.free[:] = free
         self.kernel.C[:] = C
 
-    def newton(self, x: np.ndarray) -> float:
-        """max |R| at the flat loads x (4n,); the update in self.dx (scratch), max |dx| in
-        self.dmax, the loads g(x) in self.g."""
+    def solve(self, x0: np.ndarray, tol: float, max_iterations: int) -> tuple[int | None, float]:
+        """The contact solve from the flat loads x0 in one call (`ContactSolver`'s rules):
+        (iterations, or None if not converged; the last max |dx| [N]); the answer's loads in
+        self.g, the rail model's response at them in self.expected, `forces()` its
+        ContactForces. Raises ContactRangeError as the law does."""
         k = self.kernel
-        k.x[:] = x
-        self._check(k.newton())
-        self.dmax = float(k.norm[1])
-        return float(k.norm[0])
+        k.x[:] = x0
+        status, iterations, dmax = k.solve(tol, max_iterations)
+        if status == -2:
+            return None, dmax
+        self._check(status)
+        return iterations, dmax
 
     def _check(self, status: int) -> None:
         if status == -1:

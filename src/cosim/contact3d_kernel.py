@@ -12,7 +12,8 @@ the same operations as the values (the `dual` type below), then mapped to the ra
 v, vy one to one). `contact3d_newton` is one evaluation of the contact solver's Newton
 (`coupling3d.ContactSolver`): the rail response free + C x of a linear rail model, the law
 there, the residual x − g, the Jacobian I − D C and the update (Gaussian elimination with
-partial pivoting, 4n unknowns), so that an iteration costs one call. The numpy law stays the
+partial pivoting, 4n unknowns); `contact3d_solve` iterates it with the solver's rules (the
+numpy path's loop in `ContactSolver._iterate`), so that a whole solve is one call. The numpy law stays the
 reference and the fallback (tests compare both).
 
 Measured (4 wheelsets, 16 points): one evaluation ~3 µs of C (the tangent loops must be
@@ -294,10 +295,13 @@ void contact3d_newton(int n, const double *rows, const double *rigid, const doub
         R[r] = x[r] - g[r];
         dx[r] = R[r];
         if (fabs(R[r]) > rmax) rmax = fabs(R[r]);
-        for (int c = 0; c < m; c++) {
-            double acc = (r == c) ? 1.0 : 0.0;
-            for (int k = 0; k < mr; k++) acc -= D[r * mr + k] * C[k * m + c];
-            J[r * m + c] = acc;
+        double *Jr = J + (size_t)r * m;
+        for (int c = 0; c < m; c++) Jr[c] = (r == c) ? 1.0 : 0.0;
+        for (int k = 0; k < mr; k++) {  /* D is block-diagonal per wheelset: 8 of 8n nonzero */
+            const double d = D[(size_t)r * mr + k];
+            if (d == 0.0) continue;
+            const double *Ck = C + (size_t)k * m;
+            for (int c = 0; c < m; c++) Jr[c] -= d * Ck[c];
         }
     }
     for (int c = 0; c < m; c++) {  /* forward elimination with row pivoting */
@@ -325,6 +329,64 @@ void contact3d_newton(int n, const double *rows, const double *rigid, const doub
     norm[0] = rmax;
     norm[1] = dmax;
 }
+
+/* The contact solve with the rules of coupling3d.ContactSolver's iteration: Newton from x
+   (in/out) until the next update is at most tol, each step backtracked on max |R| (halved
+   until the residual falls, or below 1/16, or at once if already within tol; a trial off the
+   table is halved too, below 1/64 it stops the solve). The buffers end at the answer's
+   evaluation. info = (0, or the stopping status: a wheel off the table 1 + 2 i + s, -1 a
+   singular Jacobian, -2 not converged in max_iterations; iterations; last max |dx|); the
+   predicted response free + C g at the answer's loads g in work[8n:16n]. */
+void contact3d_solve(int n, const double *rows, const double *rigid, const double *par,
+                     const double *ws, const double *side, const double *free, const double *C,
+                     double *x, double *resp, double *out, double *D, double *J, double *R,
+                     double *dx, double *norm, int *status, double *work, const double *opts,
+                     double *info)
+{
+    const int m = 4 * n, max_iterations = (int)opts[1];
+    const double tol = opts[0];
+    double *x_try = work, *update = work + m, dmax = 0.0;
+    int k;
+#define NEWTON(xv) contact3d_newton(n, rows, rigid, par, ws, side, free, C, xv, resp, out, D, \
+                                    J, R, dx, norm, status)
+    info[0] = info[1] = info[2] = 0.0;
+    NEWTON(x);
+    if (*status) { info[0] = *status; return; }
+    double r = norm[0];
+    for (k = 1; k <= max_iterations; k++) {
+        dmax = norm[1];  /* the update at x, from its evaluation */
+        if (dmax <= tol) break;
+        memcpy(update, dx, sizeof(double) * (size_t)m);
+        const double r0 = r;
+        double step = 1.0;
+        for (;;) {
+            for (int i = 0; i < m; i++) x_try[i] = x[i] - step * update[i];
+            NEWTON(x_try);
+            if (*status == -1) { info[0] = -1; info[1] = k; return; }
+            if (*status) {
+                if (step < 1.0 / 64) { info[0] = *status; info[1] = k; return; }
+            } else {
+                r = norm[0];
+                if (r < r0 || step < 1.0 / 16 || r0 <= tol) break;
+            }
+            step /= 2;
+        }
+        memcpy(x, x_try, sizeof(double) * (size_t)m);
+        if (step * dmax <= tol) break;
+    }
+#undef NEWTON
+    if (k > max_iterations) { info[0] = -2; k = max_iterations; }
+    info[1] = k;
+    info[2] = dmax;
+    /* the rail response the model predicts at the answer's loads g (the exchange's check) */
+    const double *g = out + (size_t)4 * n * O_COUNT + (size_t)W_COUNT * 2 * n + 5 * (size_t)n;
+    double *expected = work + 2 * m;
+    for (int r = 0; r < 2 * m; r++) {
+        double acc = free[r];
+        for (int c = 0; c < m; c++) acc += C[r * m + c] * g[c];
+        expected[r] = acc;
+    }
+}
 """
 
 SOURCE = ("/* generated layout (contact3d_kernel.py) */\n" + _enum("R_", ROW) + _enum("P_", PARAMS)
@@ -332,7 +394,7 @@ SOURCE = ("/* generated layout (contact3d_kernel.py) */\n" + _enum("R_", ROW) + 
           + _enum("W_", WHEEL_OUT) + BODY)
 _P = ctypes.c_void_p
 SIGNATURES = {"contact3d_eval": [ctypes.c_int] + [_P] * 9,
-              "contact3d_newton": [ctypes.c_int] + [_P] * 16}
+              "contact3d_solve": [ctypes.c_int] + [_P] * 19}
 
 
 def library():
@@ -351,7 +413,8 @@ class CompiledLaw:
     """
 
     def __init__(self, lib, rows: np.ndarray, rigid: np.ndarray, params: np.ndarray):
-        self._eval, self._newton = lib.contact3d_eval, lib.contact3d_newton
+        self._eval, self._newton, self._solve = (lib.contact3d_eval, lib.contact3d_newton,
+                                                 lib.contact3d_solve)
         self.rows, self.rigid, self.params = (np.ascontiguousarray(a, dtype=float)
                                               for a in (rows, rigid, params))
         self._table = tuple(tti_ckernels.ptr(a) for a in (self.rows, self.rigid, self.params))
@@ -365,7 +428,7 @@ class CompiledLaw:
 
     def bind(self, n: int) -> None:
         """Buffers for n wheelsets (kept while n stays): inputs ws, side, resp (the law) and
-        free, C, x (a Newton evaluation); outputs out (g its tail), D, R, dx, norm, status."""
+        free, C, x (the solve); outputs out (g its tail), D, status; the solve's scratch."""
         if n == self.n:
             return
         self.n, self.owner = n, None
@@ -376,15 +439,17 @@ class CompiledLaw:
         npt, nwh = 4 * n * len(POINT_OUT), 2 * n * len(WHEEL_OUT)
         self.out = np.zeros(npt + nwh + 5 * n + 4 * n)
         self.D = np.zeros((4 * n, 8 * n))
-        self.norm = np.zeros(2)
+        self.norm, self.opts, self.info = np.zeros(2), np.zeros(2), np.zeros(3)
+        self.work = np.zeros(16 * n)
+        self.expected = self.work[8 * n:]  # the solve's predicted response at its loads
         self.status = np.zeros(1, dtype=np.intc)
         self.g = self.out[npt + nwh + 5 * n:]  # the rail loads (flat: rail, F|Fy, wheelset)
         p = tti_ckernels.ptr
         law = (p(self.ws), p(self.side))
         self._eval_args = (n, *self._table, *law, p(self.resp), p(self.out))
-        self._newton_args = (n, *self._table, *law, *map(p, (
+        self._solve_args = (n, *self._table, *law, *map(p, (
             self.free, self.C, self.x, self.resp, self.out, self.D, self.J, self.R, self.dx,
-            self.norm, self.status)))
+            self.norm, self.status, self.work, self.opts, self.info)))
         self._D, self._status = p(self.D), p(self.status)
 
     def run(self, derivatives: bool) -> int:
@@ -393,11 +458,14 @@ class CompiledLaw:
         self._eval(*self._eval_args, self._D if derivatives else None, self._status)
         return int(self.status[0])
 
-    def newton(self) -> int:
-        """A Newton evaluation at x (inputs ws, side, free, C): R, dx, norm, the law's outputs;
-        status as run's, -1 for a singular Jacobian."""
-        self._newton(*self._newton_args)
-        return int(self.status[0])
+    def solve(self, tol: float, max_iterations: int) -> tuple[int, int, float]:
+        """The contact solve from x (inputs ws, side, free, C): (status, iterations, last max
+        |dx|), status 0 converged, as run's for a wheel off the table, -1 singular, -2 not
+        converged; x, the law's outputs, D and `expected` (free + C g) at the answer."""
+        self.opts[0], self.opts[1] = tol, max_iterations
+        self._solve(*self._solve_args)
+        status, k, dmax = self.info
+        return int(status), int(k), float(dmax)
 
     def shifts(self) -> np.ndarray:
         """(n, 2) the last call's shifts (written before the table check)."""

@@ -151,10 +151,10 @@ class ContactSolver:
     """Newton on the per-wheel rail loads with a linear rail model (see the module).
 
     tol [N]: converged when no load changes by more than tol; max_iterations per solve.
-    With the compiled law (`WheelRailContact.flat`) every evaluation is one C call giving the
-    residual and the Newton update with the analytic Jacobian at its loads; on the numpy path
-    the finite-difference derivatives are kept across steps (a chord method). The iteration
-    (first guess, backtracking, stopping rule) is the same on both.
+    With the compiled law (`WheelRailContact.flat`) the whole solve is one C call
+    (`contact3d_solve`: Newton with the analytic Jacobian at every iterate); on the numpy path
+    `_iterate` runs the same iteration (backtracking, stopping rule) with the finite-difference
+    derivatives kept across steps (a chord method).
     """
 
     def __init__(self, tol: float = 1e-3, max_iterations: int = 40):
@@ -169,9 +169,27 @@ class ContactSolver:
         n = X0.shape[1]
         C, free = self._compliance(pred, n), pred.free.flat()
         flat = law.flat(ws, irr, roll, vroll, e)
-        model = (_NumpyNewton(self, law, ws, irr, pred, roll, vroll, e, C) if flat is None
-                 else _CompiledNewton(flat, free, C))
-        x = _flat(X0)
+        if flat is not None:  # the whole iteration in one C call
+            flat.set_rail_model(free, C)
+            k, dmax = flat.solve(_flat(X0), self.tol, self.max_iterations)
+            if k is not None:
+                f, expected = flat.forces(), flat.expected.copy()
+        else:
+            k, dmax, f, g = self._iterate(_NumpyNewton(self, law, ws, irr, pred, roll, vroll, e,
+                                                       C), _flat(X0))
+            if k is not None:
+                expected = free + C @ g
+        if k is None:
+            raise CosimError(f"3D contact did not converge at t = {t:.6g} s in "
+                             f"{self.max_iterations} iterations (largest load update "
+                             f"{dmax:.3g} N > {self.tol:.3g} N)")
+        self.iterations = k
+        self._answer = (f, expected, roll, vroll, e, (law, ws, irr, flat))
+        return f
+
+    def _iterate(self, model, x):
+        """Newton from x with backtracking (the numpy path; `contact3d_solve` is the same in
+        C): (iterations or None, the last max |dx|, the ContactForces and flat loads there)."""
         r = model.residual(x)
         for k in range(1, self.max_iterations + 1):
             dx, dmax = model.update(x)
@@ -196,12 +214,8 @@ class ContactSolver:
                 break
             model.accepted(k)
         else:
-            raise CosimError(f"3D contact did not converge at t = {t:.6g} s in {k} iterations "
-                             f"(largest load update {dmax:.3g} N > {self.tol:.3g} N)")
-        self.iterations = k
-        f, g = model.answer()
-        self._answer = (f, free + C @ g, roll, vroll, e, (law, ws, irr, flat))
-        return f
+            return None, dmax, None, None
+        return (k, dmax) + model.answer()
 
     def reusable(self, rails: Rails) -> ContactForces | None:
         """The last solve's ContactForces if `rails`, the track's response to those forces'
@@ -284,28 +298,6 @@ class ContactSolver:
                     row = _flat_index(s_out, c_out, np.arange(n), n)
                     D[row, col] = dg[c_out, :, s_out]
         return D
-
-
-class _CompiledNewton:
-    """The compiled path's evaluations: one kernel call per residual gives the update too."""
-
-    def __init__(self, flat, free, C):
-        self.flat = flat
-        flat.set_rail_model(free, C)
-
-    def residual(self, x) -> float:
-        """max |x − g(x)| (the update at x is computed with it)."""
-        return self.flat.newton(x)
-
-    def update(self, x):
-        """(dx, max |dx|): Newton's update at the last evaluated loads (= x)."""
-        return self.flat.dx.copy(), self.flat.dmax
-
-    def accepted(self, k) -> None:
-        """(Newton: the next update uses the Jacobian at the new loads, nothing to keep.)"""
-
-    def answer(self):
-        return self.flat.forces(), self.flat.g.copy()
 
 
 class _NumpyNewton:

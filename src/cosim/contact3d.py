@@ -428,7 +428,7 @@ class FlatContact:
         k.bind(self.ws.y.shape[0])
         k.owner = self  # (the buffers hold this one's inputs)
         k.ws[:] = tuple(getattr(self.ws, name) for name in kernel.WHEELSET)  # (one copy)
-        irr = self.irr
+        irr = self.irr  # (in kernel.SIDE's order)
         for j, value in enumerate((roll, vroll, e, irr.eta, irr.lat, irr.eta_rate, irr.lat_rate)):
             k.side[j] = value
 
@@ -436,7 +436,7 @@ class FlatContact:
         """The ContactForces at `rails` (its roll, vroll and e too) for these wheelsets and
         irregularity: `evaluate` without packing the wheelsets again."""
         k = self.kernel
-        if k.owner is self:
+        if k.owner is self:  # only the rail roll, its rate and e are new (kernel.SIDE[:3])
             k.side[0], k.side[1], k.side[2] = rails.roll, rails.vroll, rails.e
         else:
             self._bind(rails.roll, rails.vroll, rails.e)

@@ -13,10 +13,10 @@ Per step (docs/coupling.md, section "3D"):
    R(X) = X − g(rails(X)) with g the force law (`contact3d.py`); the creep forces depend on
    the rail velocities, hence on X through Cv. The Jacobian is I − Dz C − Dv Cv with D the
    force law's derivatives (block-diagonal per wheelset). With the compiled law
-   (`contact3d_kernel`) one C call per Newton evaluation gives the residual and the update
-   with the analytic D at that iterate (Newton); on the numpy path D is taken by finite
-   differences (one stacked evaluation) and kept from step to step while Newton converges in
-   a few iterations (a chord method: the answer is the same, only the iteration count
+   (`contact3d_kernel`) the whole solve is one C call, each evaluation giving the residual
+   and the update with the analytic D at that iterate (Newton); on the numpy path D is taken
+   by finite differences (one stacked evaluation) and kept from step to step while Newton
+   converges in a few iterations (a chord method: the answer is the same, only the iteration count
    changes). Newton stops when the next update would be at most the tolerance, from loads
    extrapolated over the last two steps.
 4. **One track step** with those loads; the exchange is the force law at the responses the
@@ -248,6 +248,8 @@ class ContactSolver:
         `reusable(rails)`, else evaluated (for the solve's own ws and irr, with the compiled
         law's inputs kept from the solve)."""
         answer = self._answer
+        if answer is None:
+            raise CosimError("ContactSolver.forces_at: no solve to take the forces from")
         f = self.reusable(rails)
         if f is not None:
             return f

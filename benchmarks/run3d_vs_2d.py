@@ -10,8 +10,9 @@ loop (execution.run_loop), the mean over the steps after the first --warm-up of 
 start and the one-off work of the first steps (the 3D vehicle's stability check: 0.3-0.8 s in
 its first step, which made a difference of two travels noise of several hundred us a step)
 drop out. The split of a step: the vehicle FMU step, the track prediction, the master's
-contact solve (3D: and the contact law's evaluations, those of the exchange included), the track step, the exchange
-evaluation after it (timers around the master's calls), and the rest of the loop with its
+contact solve (3D: and the contact law inside it: the compiled path's one C call for the whole
+Newton, or the numpy path's evaluations), the track step, the exchange after it (the law at
+the track's response, or the solve's forces reused: `coupling3d.ContactSolver.forces_at`) (timers around the master's calls), and the rest of the loop with its
 irregularity, recording and divergence check. Fastest of --repeat travels. The shared
 machine's load average is printed: other jobs make the absolute numbers drift, the ratio less;
 `--clock cpu` counts this thread's CPU time only (the FMUs run in it), steadier under load.
@@ -48,6 +49,36 @@ def _wrap(owner, attr: str, label: str) -> None:
     setattr(owner, attr, timed)
 
 
+def _wrap_inside(owner, attr: str, label: str, outer: set) -> None:
+    """Like _wrap, counting only the calls made while `outer` is not empty (inside a solve)."""
+    fn = getattr(owner, attr)
+
+    def timed(*a, **k):
+        if not outer:
+            return fn(*a, **k)
+        t0 = clock()
+        try:
+            return fn(*a, **k)
+        finally:
+            TOTAL[label] += clock() - t0
+
+    setattr(owner, attr, timed)
+
+
+def _mark_inside(owner, attr: str, outer: set) -> None:
+    """Note in `outer` while a call of owner.attr runs."""
+    fn = getattr(owner, attr)
+
+    def marked(*a, **k):
+        outer.add(attr)
+        try:
+            return fn(*a, **k)
+        finally:
+            outer.discard(attr)
+
+    setattr(owner, attr, marked)
+
+
 def _mark(cls) -> None:
     """Snapshot the timers when a step of scheme class `cls` starts."""
     fn = cls.advance
@@ -81,8 +112,13 @@ def instrument() -> None:
     _wrap(execution, "check_state", "  divergence check")
     _wrap(coupling3d.Interaction3D, "step_vehicles", "vehicle step")
     _wrap(system3d.System3D, "predict_rail", "track prediction")
+    solving: set = set()
+    _mark_inside(coupling3d.ContactSolver, "solve", solving)
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
-    _wrap(contact3d.WheelRailContact, "evaluate", "  contact law evaluations")
+    # the law inside the solve: the compiled path's one C call (the whole Newton with the law
+    # and its Jacobian), the numpy path's evaluations
+    _wrap_inside(contact3d.FlatContact, "solve", "  contact law evaluations", solving)
+    _wrap_inside(contact3d.WheelRailContact, "evaluate_numpy", "  contact law evaluations", solving)
     _wrap(coupling3d.Interaction3D, "step_track", "track step")
     _wrap(coupling3d.Interaction3D, "exchange", "exchange evaluation")
     _wrap(coupling3d.Interaction3D, "irregularity", "  irregularity")

@@ -25,6 +25,11 @@ Per wheel it also gives Q (vertical wheel load, −ΣF_z), Y (lateral force of t
 rail, +y), the derailment coefficient σY/Q (σ = −1 left, +1 right: positive when the wheel
 pushes its rail outward, i.e. flange contact) and per wheelset H = Y_left + Y_right.
 
+`evaluate` runs the law compiled (`contact3d_kernel`, C through ctypes, with the analytic
+derivatives of the rail loads for the contact solver's Newton: `flat`, `FlatContact`) where a C
+compiler is found, else `evaluate_numpy`, the reference (the same to round-off; the tests
+compare both).
+
 Arrays: per wheelset (n,), per wheel (n, 2) [wheelset, side 0 = left, 1 = right], per point
 (n, 2, 2) [wheelset, side, point 0 = field-side/tread, 1 = flange side]. Stated
 approximations (docs/3d.md): rigid zero-yaw geometry per side at the side's own shift;
@@ -38,6 +43,7 @@ from functools import cached_property
 
 import numpy as np
 
+from . import contact3d_kernel as kernel
 from .errors import CosimError, ParameterError
 from .wheelrail.creep import WheelsetMotion, creep_forces, creepages, track_forces
 from .wheelrail.geometry import SIDES, ContactPoint, ContactTable
@@ -50,7 +56,7 @@ SIDE_NAMES = ("left", "right")
 GAP_FADE = 2e-4  # m: gap added across a table cell to a point that vanishes in it (> a wheel's penetration ~0.1 mm: unloaded by the far node, and as gentle as that allows)
 B_FLOOR = 0.1  # smallest lateral curvature sum, as a fraction of the rolling one (conformal points)
 _SIDE = np.array([0, 1])
-_POINT = ("gap", "eta", "r", "delta", "e", "G", "c11", "c22", "c23", "c33")
+_POINT = kernel.ROW
 
 
 class ContactRangeError(CosimError):
@@ -101,6 +107,13 @@ class Rails:
         z = np.zeros((n, 2))
         return cls(z, z, z, z)
 
+    def flat(self) -> np.ndarray:
+        """(8n,) z, y, v, vy in the contact solver's flat order: [z|y block, v|vy block][rail]
+        [z|v, y|vy][wheelset] (`contact3d_kernel`'s resp)."""
+        r = np.empty((2, 2, 2, self.z.shape[0]))
+        r[0, :, 0], r[0, :, 1], r[1, :, 0], r[1, :, 1] = self.z.T, self.y.T, self.v.T, self.vy.T
+        return r.ravel()
+
 
 @dataclass(frozen=True)
 class RailIrregularity:
@@ -131,6 +144,7 @@ class ContactForces:
     moment: np.ndarray         # (n, 2, 2, 3) spin moment on the wheel, track axes [N.m]
     offset: np.ndarray         # (n, 2, 2, 2) contact point from the wheelset centre (b, h) [m]
     e_point: np.ndarray        # (n, 2, 2) lateral position on the rail head [m]
+    rail_e: np.ndarray | float = 0.0  # (n, 2) load positions the rail response was at [m]
 
     @cached_property  # (read many times per step: Newton residual, loads, records)
     def Q(self) -> np.ndarray:
@@ -167,6 +181,18 @@ class ContactForces:
         return np.where(total > 0, (Fv * np.nan_to_num(self.e_point)).sum(-1) /
                         np.where(total > 0, total, 1.0), lead)
 
+    @cached_property
+    def roll_lever(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lever, clearance) (n, 2) per wheel: the largest |e_point − rail_e| of its loaded
+        points [m] (a change Δθ of the rail roll moves them by Δθ·lever toward the rail) and
+        the smallest roll change that brings an unloaded point into contact, −pen/|e_point −
+        rail_e| [rad] (inf: none)."""
+        arm = np.abs(self.e_point - np.asarray(self.rail_e)[..., None])  # NaN: no point
+        loaded = self.N > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach = np.where(~loaded & (arm > 0), -self.penetration / arm, np.inf)
+        return np.where(loaded, arm, 0.0).max(-1), reach.min(-1)
+
     @property
     def rail_load(self) -> tuple[np.ndarray, np.ndarray]:
         """(F, Fy) on each rail at each wheel [N]: vertical down +, lateral +y."""
@@ -193,10 +219,12 @@ class WheelRailContact:
         mu: friction coefficient [-] (> 0).
         E, nu: Young's modulus [Pa] and Poisson's ratio [-] of wheel and rail (steel).
         labels: a name per wheelset for messages (default "wheelset[i]").
+        compiled: evaluate with the C kernel (`contact3d_kernel`) when it can be built;
+            False (or no compiler, or TTI_KERNELS=numpy) keeps the numpy law, the reference.
     """
 
     def __init__(self, table: ContactTable, speed: float, mu: float, E: float = 2.1e11,
-                 nu: float = 0.3, labels: list[str] | None = None):
+                 nu: float = 0.3, labels: list[str] | None = None, compiled: bool = True):
         if not (np.isfinite(mu) and mu > 0):
             raise ParameterError("mu", mu, "must be a friction coefficient > 0 [-]")
         if not (np.isfinite(speed) and speed > 0):
@@ -236,6 +264,11 @@ class WheelRailContact:
         self._n = len(table.y)
         Yc = np.abs(table.contact("Y")[len(table.y) // 2])
         self.half_distance = float(Yc.mean())  # d: the centred contacts' half distance [m]
+        lib = kernel.library() if compiled else None
+        params = dict(lo=self._lo, step=self._step, n_rows=self._n, half_distance=self.half_distance,
+                      V=self.V, r0=self.r0, mu=self.mu, gap_fade=GAP_FADE)
+        self.kernel = None if lib is None else kernel.CompiledLaw(
+            lib, self._rows, self._rigid, np.array([params[k] for k in kernel.PARAMS]))
 
     # --- table lookup per side ------------------------------------------------------------
     def _lookup(self, shift):
@@ -244,13 +277,7 @@ class WheelRailContact:
         x = (shift - self._lo) / self._step
         bad = ~((x >= 0) & (x <= self._n - 1))
         if bad.any():
-            i, s = np.argwhere(bad)[0]
-            hi = self._lo + (self._n - 1) * self._step
-            raise ContactRangeError(
-                f"{self._label(i)}, {SIDE_NAMES[s]} wheel: lateral shift on the rail = "
-                f"{shift[i, s] * 1e3:.4g} mm is outside the contact table [{self._lo * 1e3:g}, "
-                f"{hi * 1e3:g}] mm (flange climb beyond the tabulated range; widen "
-                "wheelrail.table_range if the profiles cover it)")
+            raise self._range_error(*np.argwhere(bad)[0], shift)
         i = np.minimum(x.astype(int), self._n - 2)
         w = (x - i)[..., None]
         cell = self._cells[:, i, _SIDE]                   # (K, n, 2, 2: lo/hi, 2)
@@ -271,12 +298,35 @@ class WheelRailContact:
         rigid = r[:, :, 0] + w * (r[:, :, 1] - r[:, :, 0])
         return rows, rigid
 
+    def _range_error(self, i, s, shift) -> ContactRangeError:
+        """The error for wheel (i, s) off the table (the same text on both paths)."""
+        hi = self._lo + (self._n - 1) * self._step
+        return ContactRangeError(
+            f"{self._label(i)}, {SIDE_NAMES[s]} wheel: lateral shift on the rail = "
+            f"{shift[i, s] * 1e3:.4g} mm is outside the contact table [{self._lo * 1e3:g}, "
+            f"{hi * 1e3:g}] mm (flange climb beyond the tabulated range; widen "
+            "wheelrail.table_range if the profiles cover it)")
+
     def _label(self, i) -> str:
         return self.labels[i % len(self.labels)] if self.labels else f"wheelset[{i + 1}]"
 
     # --- the law --------------------------------------------------------------------------
     def evaluate(self, ws: Wheelsets, rails: Rails, irr: RailIrregularity) -> ContactForces:
-        """Contact forces for the wheelsets on the rails (see the module docstring)."""
+        """Contact forces for the wheelsets on the rails (see the module docstring): the C
+        kernel's, else `evaluate_numpy`'s (the same to round-off)."""
+        if self.kernel is None:
+            return self.evaluate_numpy(ws, rails, irr)
+        flat = self.flat(ws, irr, rails.roll, rails.vroll, rails.e)
+        flat(rails.flat(), derivatives=False)
+        return flat.forces()
+
+    def flat(self, ws: Wheelsets, irr: RailIrregularity, roll, vroll, e) -> "FlatContact | None":
+        """The compiled law at these wheelsets, irregularity, rail rolls and load positions as
+        a function of the flat rail response (`FlatContact`); None on the numpy path."""
+        return None if self.kernel is None else FlatContact(self, ws, irr, roll, vroll, e)
+
+    def evaluate_numpy(self, ws: Wheelsets, rails: Rails, irr: RailIrregularity) -> ContactForces:
+        """The law in numpy: the reference and the fallback without a C compiler."""
         w = rails.z + irr.eta                      # (n, 2) rail heights at the slots
         phi_t = (w[:, 1] - w[:, 0]) / (2 * self.half_distance)
         w_mid = 0.5 * (w[:, 0] + w[:, 1])
@@ -321,7 +371,7 @@ class WheelRailContact:
         offset = np.empty(N.shape + (2,))
         offset[..., 0], offset[..., 1] = b, h
         return ContactForces(shift, pen, N, (Fx, Fy, Mz), force, moment, offset,
-                             np.where(np.isfinite(gap), e_p, np.nan))
+                             np.where(np.isfinite(gap), e_p, np.nan), rails.e)
 
     # --- static start -----------------------------------------------------------------------
     def compression(self, Q) -> np.ndarray:
@@ -349,3 +399,95 @@ class WheelRailContact:
         """The 2D law's G [m/N^{2/3}] with the same vertical compression at the load Q [N] as
         the centred wheel (G_2D = Δz / Q^{2/3}; the reduction to 2D uses it)."""
         return float(self.compression(np.array([[Q, Q]]))[0, 0] / Q ** (2 / 3))
+
+
+class FlatContact:
+    """The compiled law with the wheelsets, irregularity, rail roll and load positions fixed,
+    on flat arrays in the kernel's reused buffers (the contact solver's entry point):
+
+    - `__call__`: rail response (`Rails.flat` order) in, rail loads g (4n,: [rail][F|Fy]
+      [wheelset], the solver's flat order) out, and optionally D = dg/d(response) (4n, 8n);
+    - `solve`: with a linear rail model response = free + C x (`set_rail_model`), the loads
+      x = g(x) by Newton (Jacobian I − D C), the whole iteration in one call;
+    - `forces()` builds the ContactForces of the last call only (the solver needs them for
+      its converged answer, not per iteration).
+    """
+
+    def __init__(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity, roll,
+                 vroll, e):
+        self.law, self.kernel, self.ws, self.irr = law, law.kernel, ws, irr
+        self._bind(roll, vroll, e)
+
+    D = property(lambda self: self.kernel.D, doc="dg/d(response) (4n, 8n) of the last call")
+    g = property(lambda self: self.kernel.g, doc="rail loads g (4n,) of the last call")
+    expected = property(lambda self: self.kernel.expected,
+                        doc="free + C g (8n,) at the last solve's loads g")
+
+    def _bind(self, roll, vroll, e) -> None:
+        k = self.kernel
+        k.bind(self.ws.y.shape[0])
+        k.owner = self  # (the buffers hold this one's inputs)
+        k.ws[:] = tuple(getattr(self.ws, name) for name in kernel.WHEELSET)  # (one copy)
+        irr = self.irr  # (in kernel.SIDE's order)
+        for j, value in enumerate((roll, vroll, e, irr.eta, irr.lat, irr.eta_rate, irr.lat_rate)):
+            k.side[j] = value
+
+    def at(self, rails: Rails) -> ContactForces:
+        """The ContactForces at `rails` (its roll, vroll and e too) for these wheelsets and
+        irregularity: `evaluate` without packing the wheelsets again."""
+        k = self.kernel
+        if k.owner is self:  # only the rail roll, its rate and e are new (kernel.SIDE[:3])
+            k.side[0], k.side[1], k.side[2] = rails.roll, rails.vroll, rails.e
+        else:
+            self._bind(rails.roll, rails.vroll, rails.e)
+        self(rails.flat(), derivatives=False)
+        return self.forces()
+
+    def __call__(self, response: np.ndarray, derivatives: bool = True) -> np.ndarray:
+        """g (4n,) at the rail response (8n,) (a view of the scratch: use before the next call);
+        D in self.D when `derivatives`. Raises ContactRangeError as the numpy law does."""
+        k = self.kernel
+        k.resp[:] = response
+        self._check(k.run(derivatives))
+        return k.g
+
+    def set_rail_model(self, free: np.ndarray, C: np.ndarray) -> None:
+        """response = free + C x: free (8n,) and C (8n, 4n) in the flat orders."""
+        self.kernel.free[:] = free
+        self.kernel.C[:] = C
+
+    def solve(self, x0: np.ndarray, tol: float, max_iterations: int) -> tuple[int | None, float]:
+        """The contact solve from the flat loads x0 in one call (`ContactSolver`'s rules):
+        (iterations, or None if not converged; the last max |dx| [N]); the answer's loads in
+        self.g, the rail model's response at them in self.expected, `forces()` its
+        ContactForces. Raises ContactRangeError as the law does."""
+        k = self.kernel
+        k.x[:] = x0
+        status, iterations, dmax = k.solve(tol, max_iterations)
+        if status == -2:
+            return None, dmax
+        self._check(status)
+        return iterations, dmax
+
+    def _check(self, status: int) -> None:
+        if status == -1:
+            raise CosimError("3D contact: singular Newton Jacobian I - D C (a rail model or "
+                             "contact state without stiffness)")
+        if status:
+            raise self.law._range_error((status - 1) // 2, (status - 1) % 2, self.kernel.shifts())
+
+    def forces(self) -> ContactForces:
+        """The ContactForces of the last call (views of one copy of the buffers)."""
+        k = self.kernel
+        point, wheel, wrench = k.results()
+        P, W = kernel.POINT, kernel.WHEEL
+        fx, mx, b = P["force_x"], P["moment_x"], P["b"]
+        f = ContactForces(wheel[W["shift"]], point[..., P["pen"]], point[..., P["N"]],
+                          (point[..., P["Fx"]], point[..., P["Fy"]], point[..., P["Mz"]]),
+                          point[..., fx:fx + 3], point[..., mx:mx + 3], point[..., b:b + 2],
+                          point[..., P["e_point"]], k.side[kernel.SIDE.index("e")].copy())
+        # the kernel computed Q, Y, e, the wrench and the roll lever too: preset the cached
+        # properties
+        f.__dict__.update(Q=wheel[W["Q"]], Y=wheel[W["Y"]], e=wheel[W["e"]], wrench=wrench,
+                          roll_lever=(wheel[W["lever"]], wheel[W["clearance"]]))
+        return f

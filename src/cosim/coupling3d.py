@@ -11,13 +11,22 @@ Per step (docs/coupling.md, section "3D"):
 3. **The contact of the step** is solved so that the rail response the force law sees is the
    one the forces produce: Newton on the per-wheel rail loads X = (F, Fy),
    R(X) = X − g(rails(X)) with g the force law (`contact3d.py`); the creep forces depend on
-   the rail velocities, hence on X through Cv. The Jacobian I − Dz C − Dv Cv uses the force
-   law's derivatives D by finite differences (block-diagonal per wheelset, one stacked
-   evaluation), kept from step to step while Newton converges in a few iterations (a chord
-   method: the answer is the same, only the iteration count changes). Newton stops when the
-   next update would be at most the tolerance, from loads extrapolated over the last two steps.
+   the rail velocities, hence on X through Cv. The Jacobian is I − Dz C − Dv Cv with D the
+   force law's derivatives (block-diagonal per wheelset). With the compiled law
+   (`contact3d_kernel`) the whole solve is one C call, each evaluation giving the residual
+   and the update with the analytic D at that iterate (Newton); on the numpy path D is taken
+   by finite differences (one stacked evaluation) and kept from step to step while Newton
+   converges in a few iterations (a chord method: the answer is the same, only the iteration count
+   changes). Newton stops when the next update would be at most the tolerance, from loads
+   extrapolated over the last two steps.
 4. **One track step** with those loads; the exchange is the force law at the responses the
-   track reports (consistent with what the vehicle gets next).
+   track reports (consistent with what the vehicle gets next), or the solve's forces
+   themselves where those responses are the prediction at their loads (`ContactSolver.
+   reusable`: z, y within REUSE_POSITION = 1e-13 m, v, vy within REUSE_VELOCITY = 1e-9 m/s,
+   i.e. <= ~2e-4 N of force; the same load positions; the rail roll, taken from the previous
+   step by the solve, moving no loaded point by more than that). On a linear track z, y, v,
+   vy agree to round-off; the rail roll decides: with one point per wheel the forces are
+   reused, in two-point contact (the default S1002/UIC60 case) the law is evaluated.
 
 `Exact3D` reads the prediction from the track's optional outputs (contract v2); `Iterative3D`
 is the fallback for tracks without them: the compliance is measured once by stepping from a
@@ -135,77 +144,135 @@ class Interaction3D:
         self.system.step_track(t, dt)
         return self.system.rail()
 
-    def exchange(self, x, ws, rails, irr) -> Exchange3D:
-        return Exchange3D(x, ws, rails, irr, self.law.evaluate(ws, rails, irr))
+    def exchange(self, x, ws, rails, irr, solver: "ContactSolver | None" = None) -> Exchange3D:
+        """The exchange at (x, ws, rails, irr): the law evaluated there, or after a contact
+        solve of this step `solver.forces_at` (its forces reused where `rails` is its
+        prediction)."""
+        forces = (self.law.evaluate(ws, rails, irr) if solver is None
+                  else solver.forces_at(ws, irr, rails))
+        return Exchange3D(x, ws, rails, irr, forces)
 
 
 class ContactSolver:
-    """Newton (chord) on the per-wheel rail loads with a linear rail model (see the module).
+    """Newton on the per-wheel rail loads with a linear rail model (see the module).
 
     tol [N]: converged when no load changes by more than tol; max_iterations per solve.
+    With the compiled law (`WheelRailContact.flat`) the whole solve is one C call
+    (`contact3d_solve`: Newton with the analytic Jacobian at every iterate); on the numpy path
+    `_iterate` runs the same iteration (backtracking, stopping rule) with the finite-difference
+    derivatives kept across steps (a chord method).
     """
 
     def __init__(self, tol: float = 1e-3, max_iterations: int = 40):
         self.tol, self.max_iterations = tol, max_iterations
-        self.D = None            # (4n, 8n) force-law derivatives [dg/dz dg/dv], kept across steps
+        self.D = None            # (4n, 8n) numpy path: [dg/dz dg/dv] by differences, kept
         self.iterations = 0
+        self._answer = None      # the last solve's answer and its prediction (reusable())
 
     def solve(self, law: WheelRailContact, ws: Wheelsets, irr: RailIrregularity,
               pred: Prediction, X0: np.ndarray, roll, vroll, e, t: float = 0.0) -> ContactForces:
         """Loads X = (F, Fy) (2, n, 2) with X = g(rails(X)); returns the ContactForces there."""
         n = X0.shape[1]
-        J, fresh = None, False
-        X = X0.copy()
+        C, free = self._compliance(pred, n), pred.free.flat()
+        flat = law.flat(ws, irr, roll, vroll, e)
+        if flat is not None:  # the whole iteration in one C call
+            flat.set_rail_model(free, C)
+            k, dmax = flat.solve(_flat(X0), self.tol, self.max_iterations)
+            if k is not None:
+                f, expected = flat.forces(), flat.expected.copy()
+        else:
+            k, dmax, f, g = self._iterate(_NumpyNewton(self, law, ws, irr, pred, roll, vroll, e,
+                                                       C), _flat(X0))
+            if k is not None:
+                expected = free + C @ g
+        if k is None:
+            raise CosimError(f"3D contact did not converge at t = {t:.6g} s in "
+                             f"{self.max_iterations} iterations (largest load update "
+                             f"{dmax:.3g} N > {self.tol:.3g} N)")
+        self.iterations = k
+        self._answer = (f, expected, roll, vroll, e, (law, ws, irr, flat))
+        return f
 
-        def g(X):
-            return law.evaluate(ws, pred.rails(X[0], X[1], roll, vroll, e), irr)
-
-        f = g(X)
-        R = X - np.stack(f.rail_load)
+    def _iterate(self, model, x):
+        """Newton from x with backtracking (the numpy path; `contact3d_solve` is the same in
+        C): (iterations or None, the last max |dx|, the ContactForces and flat loads there)."""
+        r = model.residual(x)
         for k in range(1, self.max_iterations + 1):
-            if J is None:
-                if self.D is None or not fresh and self.iterations > 4:
-                    self.D = self._derivatives(law, ws, irr, pred.rails(X[0], X[1], roll, vroll, e))
-                    fresh = True
-                J = np.eye(4 * n) - self.D @ self._compliance(pred, n)
-            dX = _unflat(np.linalg.solve(J, _flat(R)), n)
-            if np.abs(dX).max() <= self.tol:  # the update X would get is below the tolerance:
-                self.iterations = k           # X is converged (saves evaluating X - dX)
-                return f
+            dx, dmax = model.update(x)
+            if dmax <= self.tol:  # the update x would get is below the tolerance:
+                break             # x is converged (saves evaluating x - dx)
             # backtracking on the residual: steep contact transitions (a point taking up
             # load within a table cell) would otherwise make the iteration cycle
-            r0, step = np.abs(R).max(), 1.0
+            r0, step = r, 1.0
             while True:
-                X_try = X - step * dX
+                x_try = x - step * dx
                 try:
-                    f_try = g(X_try)
-                    r1 = np.abs(X_try - np.stack(f_try.rail_load)).max()
+                    r = model.residual(x_try)
                 except ContactRangeError:  # a trial that throws a rail off the table: shorter
                     if step < 1 / 64:
                         raise
-                    f_try, r1 = None, np.inf
-                if f_try is not None and (r1 < r0 or step < 1 / 16 or r0 <= self.tol):
+                    r = None
+                if r is not None and (r < r0 or step < 1 / 16 or r0 <= self.tol):
                     break
                 step /= 2
-            X, f = X_try, f_try
-            R = X - np.stack(f.rail_load)
-            if step * np.abs(dX).max() <= self.tol:
-                self.iterations = k
-                return f
-            if k % 4 == 0 and not fresh:  # slow: the kept derivatives are stale, refresh them
-                self.D, J = None, None
-                self.iterations = k
-        raise CosimError(f"3D contact did not converge at t = {t:.6g} s in {k} iterations "
-                         f"(largest load update {np.abs(dX).max():.3g} N > {self.tol:.3g} N)")
+            x = x_try
+            if step * dmax <= self.tol:
+                break
+            model.accepted(k)
+        else:
+            return None, dmax, None, None
+        return (k, dmax) + model.answer()
+
+    def reusable(self, rails: Rails) -> ContactForces | None:
+        """The last solve's ContactForces if `rails`, the track's response to those forces'
+        rail loads, is the prediction at them: z, y and v, vy within REUSE_POSITION and
+        REUSE_VELOCITY, the same load positions, and the rail roll (and rate), which the solve
+        takes from the previous step, moving no loaded point by more than that (roll change
+        times the point's lever |e_point − e|) nor bringing an unloaded one into contact; else
+        None (the law is then evaluated at `rails`). Once per solve."""
+        answer, self._answer = self._answer, None
+        if answer is None:
+            return None
+        f, expected, roll, vroll, e, _ = answer
+        # (few ufuncs on (n, 2) arrays: numpy calls cost ~2 us each right after a track step;
+        # the roll first, what fails in two-point contact)
+        lever, clearance = f.roll_lever
+        droll = np.abs(np.subtract(rails.roll, roll))
+        if ((droll * lever > REUSE_POSITION).any() or (droll > clearance).any()
+                or (np.abs(np.subtract(rails.vroll, vroll)) * lever > REUSE_VELOCITY).any()):
+            return None
+        if np.not_equal(rails.e, e).any():
+            return None
+        diff = np.abs(rails.flat() - expected)
+        half = len(expected) // 2
+        if diff[:half].max() > REUSE_POSITION or diff[half:].max() > REUSE_VELOCITY:
+            return None
+        return f
+
+    def forces_at(self, ws: Wheelsets, irr: RailIrregularity, rails: Rails) -> ContactForces:
+        """The force law at the track's response `rails` after the last solve: its forces if
+        `reusable(rails)`, else evaluated (for the solve's own ws and irr, with the compiled
+        law's inputs kept from the solve)."""
+        answer = self._answer
+        if answer is None:
+            raise CosimError("ContactSolver.forces_at: no solve to take the forces from")
+        f = self.reusable(rails)
+        if f is not None:
+            return f
+        law, ws_solved, irr_solved, flat = answer[-1]
+        if flat is None or ws is not ws_solved or irr is not irr_solved:
+            return law.evaluate(ws, rails, irr)
+        return flat.at(rails)
 
     @staticmethod
     def _compliance(pred: Prediction, n: int) -> np.ndarray:
-        """[[C], [Cv]] over the flat load and response orderings (8n, 4n)."""
+        """[[C], [Cv]] over the flat load and response orderings (8n, 4n): each rail's rows
+        and columns are one contiguous block."""
         full = np.zeros((8 * n, 4 * n))
         for s in range(2):
-            rows, cols = _rail_index(s, n), _rail_index(s, n)
-            full[np.ix_(rows, cols)] = pred.C[s]
-            full[np.ix_(4 * n + rows, cols)] = pred.Cv[s]
+            block = slice(2 * n * s, 2 * n * (s + 1))
+            full[block, block] = pred.C[s]
+            full[4 * n + 2 * n * s:4 * n + 2 * n * (s + 1), block] = pred.Cv[s]
         return full
 
     @staticmethod
@@ -241,6 +308,44 @@ class ContactSolver:
         return D
 
 
+class _NumpyNewton:
+    """The numpy path's evaluations: the law per residual, the finite-difference derivatives
+    kept across steps (chord) and refreshed when stale."""
+
+    def __init__(self, solver, law, ws, irr, pred, roll, vroll, e, C):
+        self.solver, self.law, self.ws, self.irr, self.pred = solver, law, ws, irr, pred
+        self.rail_state, self.C = (roll, vroll, e), C
+        self.J, self.fresh = None, False
+
+    def _rails(self, x):
+        X = _unflat(x, self.C.shape[1] // 4)
+        return self.pred.rails(X[0], X[1], *self.rail_state)
+
+    def residual(self, x) -> float:
+        self.f = self.law.evaluate(self.ws, self._rails(x), self.irr)
+        self.g = _flat(np.stack(self.f.rail_load))
+        self.R = x - self.g
+        return float(np.abs(self.R).max())
+
+    def update(self, x):
+        solver = self.solver
+        if self.J is None:
+            if solver.D is None or not self.fresh and solver.iterations > 4:
+                solver.D = solver._derivatives(self.law, self.ws, self.irr, self._rails(x))
+                self.fresh = True
+            self.J = np.eye(len(x)) - solver.D @ self.C
+        dx = np.linalg.solve(self.J, self.R)
+        return dx, float(np.abs(dx).max())
+
+    def accepted(self, k) -> None:
+        if k % 4 == 0 and not self.fresh:  # slow: the kept derivatives are stale, refresh them
+            self.solver.D, self.J = None, None
+            self.solver.iterations = k
+
+    def answer(self):
+        return self.f, self.g
+
+
 def _tiled(arrays, m):
     """A dataclass of per-wheelset arrays repeated m times along the wheelsets."""
     return type(arrays)(**{k: np.tile(v, (m,) + (1,) * (np.ndim(v) - 1))
@@ -252,13 +357,9 @@ def _flat_index(s, comp, j, n):
     return s * 2 * n + comp * n + j
 
 
-def _rail_index(s, n):
-    return s * 2 * n + np.arange(2 * n)
-
-
 def _flat(X) -> np.ndarray:
     """(2: comp, n, 2: rail) -> flat (rail, comp, slot)."""
-    return np.transpose(X, (2, 0, 1)).ravel()
+    return X.transpose(2, 0, 1).ravel()
 
 
 def _unflat(v, n) -> np.ndarray:
@@ -291,6 +392,13 @@ class CouplingScheme3D(ABC):
                 "newton_mean": float(nw.mean()), "newton_max": int(nw.max())}
 
 
+# The track's response to the solved loads is the prediction at them up to round-off (a
+# linear track, contract v2): the converged forces are then reused for the exchange if the
+# response differs by no more than this, i.e. by <= ~2e-4 N of force (the law's normal
+# stiffness ~2e9 N/m per wheel at 76 kN, its creep stiffness f22/V ~1e5 N.s/m): a fifth of
+# the Newton tolerance, and far above the track's round-off (~1e-18 m, ~1e-16 m/s).
+REUSE_POSITION = 1e-13  # m
+REUSE_VELOCITY = 1e-9   # m/s
 E_TOLERANCE = 1e-4  # m: a load position moved by more than this is re-predicted (moment F·Δe < 8 N·m)
 
 
@@ -329,7 +437,7 @@ class Exact3D(CouplingScheme3D):
         rails = io.step_track(t, dt, x, e, X[0], X[1])
         self.iterations.append(1)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr)
+        return io.exchange(x, ws, rails, irr, self.solver)
 
 
 class Iterative3D(CouplingScheme3D):
@@ -380,7 +488,7 @@ class Iterative3D(CouplingScheme3D):
             track.restore_state()
         self.iterations.append(k)
         self.newton.append(self.solver.iterations)
-        return io.exchange(x, ws, rails, irr)
+        return io.exchange(x, ws, rails, irr, self.solver)
 
 
 def probe_compliance3d(io: Interaction3D, t: float, dt: float, now: Exchange3D):

@@ -212,3 +212,18 @@ def test_corrupt_member_is_an_error_not_a_traceback(good_fmu, tmp_path):
     bad.write_bytes(bytes(data))
     with pytest.raises(FMUError, match="cannot be extracted"):
         open_fmu(bad, tmp_path / "cache")
+
+
+def test_release_finds_a_binary_whose_extraction_was_deleted(good_fmu):
+    """fmpy's simulate_fmu extracts into a temporary directory and deletes it afterwards; the
+    binary stays mapped as "<path> (deleted)" and must still be released (the exit-time
+    use-after-free aborted the docs' fmpy example in about 1 run in 12 without it)."""
+    script = f"""
+from fmpy import simulate_fmu
+from cosim.fmufile import release_pythonfmu_globals
+simulate_fmu({str(good_fmu)!r}, stop_time=2e-4, step_size=1e-4)
+print(open("/proc/self/maps").read().count("(deleted)") > 0, release_pythonfmu_globals())
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split()[-2:] == ["True", "1"]  # deleted on disk, found and released

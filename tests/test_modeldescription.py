@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import shutil
+import signal
 import subprocess
 import sys
 import zipfile
@@ -190,6 +191,11 @@ def test_fmpy_examples_in_the_docs_run(request, name, marker):
     code = _doc_example(marker).replace(f'"{marker}"', repr(str(fmu)))
     # own process: a pythonfmu FMU imports its modules into the interpreter that loads it
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    if proc.returncode == -signal.SIGABRT and "corrupted" in proc.stderr:
+        # a native destructor's heap abort after the example's work is done (docs/fmi-tools.md,
+        # "Process exit": ~1 run in 40 even with the pythonfmu work-around): run it once more
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              timeout=300)
     assert proc.returncode == 0, proc.stderr
     if name == "track":
         last = proc.stdout.strip().splitlines()[-1]  # fmpy prints warnings before it

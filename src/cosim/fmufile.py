@@ -228,8 +228,12 @@ def release_pythonfmu_globals() -> int:
     paths = set()
     for line in maps.splitlines():
         fields = line.split(maxsplit=5)
-        if len(fields) == 6 and fields[5].endswith(".so") and "/binaries/" in fields[5]:
-            paths.add(fields[5])  # FMU binaries live in <extraction dir>/binaries/<platform>/
+        # a host that extracted the FMU to a temporary directory (fmpy's simulate_fmu) has
+        # deleted the file: the mapping reads "<path> (deleted)", and dlopen(RTLD_NOLOAD)
+        # still finds the loaded library by its name
+        path = fields[5].removesuffix(" (deleted)") if len(fields) == 6 else ""
+        if path.endswith(".so") and "/binaries/" in path:
+            paths.add(path)  # FMU binaries live in <extraction dir>/binaries/<platform>/
     released = 0
     for p in sorted(paths):
         try:

@@ -73,6 +73,13 @@ def test_recorder_summary_and_plots(law, tmp_path):
     rec = Recorder3D(system, n + 1)
     _run(system, law, n, [rec])
     assert rec.count == n + 1
+    # the plan's memory bound (limits.recorder_bytes with the 3D channels per wheel) covers the
+    # rows the recorder holds; with 4 wheelsets and no monitors the bound's only slack is the
+    # per-car allowance of 16 body channels (6 recorded): within 1.3x
+    from cosim.limits import recorder_bytes
+    from cosim.system3d import RECORD_CHANNELS_PER_WHEEL_3D
+    bound = recorder_bytes(n + 1, 8, 1, 0, per_wheel=RECORD_CHANNELS_PER_WHEEL_3D)
+    assert rec.rows.nbytes <= bound <= 1.3 * rec.rows.nbytes
     sc = check_scenario({"simulation": {"model": "3d"}})
     fmu = tmp_path / "fake.fmu"
     fmu.write_bytes(b"x")

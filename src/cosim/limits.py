@@ -67,11 +67,13 @@ class SizeLimits:
 DEFAULT = SizeLimits.from_table()
 
 
-def recorder_bytes(n_points: int, n_wheels: int, n_cars: int, n_monitors: int) -> int:
-    """Upper bound of the recorder's memory [B] for n_points communication points."""
-    channels = (RECORD_CHANNELS_PER_WHEEL * n_wheels + RECORD_CHANNELS_PER_CAR * n_cars
+def recorder_bytes(n_points: int, n_wheels: int, n_cars: int, n_monitors: int,
+                   per_wheel: float = RECORD_CHANNELS_PER_WHEEL) -> int:
+    """Upper bound of the recorder's memory [B] for n_points communication points
+    (per_wheel: channels per wheel, the 2D recorder's by default)."""
+    channels = (per_wheel * n_wheels + RECORD_CHANNELS_PER_CAR * n_cars
                 + RECORD_CHANNELS_PER_MONITOR * n_monitors + 2)
-    return 8 * n_points * channels
+    return int(8 * n_points * channels)
 
 
 def check_sizes(data: dict, limits: SizeLimits, problems: list[str]) -> None:
@@ -131,13 +133,16 @@ def _section_elements(sec: dict) -> float:
 
 
 def check_steps(n_steps: float, record_every: int, n_wheels: int, n_cars: int, n_monitors: int,
-                limits: SizeLimits, problems: list[str]) -> None:
-    """Bounds on the steps and the recorder (n_steps as a float: it may be huge)."""
+                limits: SizeLimits, problems: list[str],
+                per_wheel: float = RECORD_CHANNELS_PER_WHEEL) -> None:
+    """Bounds on the steps and the recorder (n_steps as a float: it may be huge; per_wheel as
+    in recorder_bytes)."""
     if n_steps > limits.steps:
         problems.append(f"simulation: {n_steps:.4g} macro steps (end_time / dt), at most "
                         f"limits.steps = {limits.steps} (a larger dt, a shorter run or [limits] steps)")
         return
-    need = recorder_bytes(int(n_steps) // record_every + 1, n_wheels, n_cars, n_monitors)
+    need = recorder_bytes(int(n_steps) // record_every + 1, n_wheels, n_cars, n_monitors,
+                          per_wheel)
     if need > limits.recorder_bytes:
         problems.append(f"simulation: the recorded time series would need {need / GiB:.3g} GiB, "
                         f"at most limits.recorder_bytes = {limits.recorder_bytes / GiB:.3g} GiB "

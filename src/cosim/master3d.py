@@ -119,6 +119,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     """Size and check a 3D run; every problem at once (ScenarioError)."""
     from .build import build_fmu
     from .limits import check_steps
+    from .system3d import RECORD_CHANNELS_PER_WHEEL_3D
     from .master import _open, _probe_track, _probe_vehicle, run_range_problems
     from .system import NameMap
 
@@ -167,7 +168,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     steps = end_time / sim["dt"]
     n0 = len(problems)
     check_steps(steps, sim["record_every"], 2 * n, train["cars"], len(track["monitors"]),
-                sc.limits, problems)
+                sc.limits, problems, per_wheel=RECORD_CHANNELS_PER_WHEEL_3D)
     n_steps = int(round(steps)) if len(problems) == n0 else 0
     if len(problems) == n0 and n_steps < 1:
         problems.append(f"simulation: the run has no step (end_time = {end_time:.4g} s)")

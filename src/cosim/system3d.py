@@ -296,6 +296,9 @@ WHEELSET_CHANNELS = (  # (suffix, unit, value (n,))
     ("gauge_widening", "m", lambda ex: ex.rails.y[:, 1] - ex.rails.y[:, 0]),
 )
 BODY_UNITS_3D = {b: "m/s2" for b in BODY_OUTPUTS_3D}
+# channels per wheel for the recorder's memory bound (limits.recorder_bytes): a wheelset's
+# channels are shared by its two wheels
+RECORD_CHANNELS_PER_WHEEL_3D = len(WHEEL_CHANNELS) + len(WHEELSET_CHANNELS) / 2
 
 
 @dataclass

@@ -151,7 +151,11 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     n0 = len(problems)
     _probe_track(_with_track_values(sc, lateral), tfmu, problems, warnings, layout)
     problems[n0:] = [_lateral_key(p) for p in problems[n0:]]
-    r0 = vehicle.get("wheel_radius", 0.46)
+    r0 = vehicle.get("wheel_radius")
+    if r0 is None:  # a third-party vehicle without wheelset.radius: the built-in car's value
+        r0 = 0.46
+        warnings.append("the vehicle FMU has no wheelset.radius: the contact table, the creepages "
+                        "and wheel defects use r0 = 0.46 m (the built-in CRH3-type wheel)")
     lc, lt = vehicle.get("bogie_half_spacing"), vehicle.get("axle_half_spacing")
     wheelbase = 2 * (lc + lt) if lc is not None and lt is not None else train["car_spacing"]
     train_length = (train["cars"] - 1) * train["car_spacing"] + wheelbase

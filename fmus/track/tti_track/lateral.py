@@ -292,11 +292,19 @@ class LateralRail(NewmarkState):
     def _free_solution(self, dt: float) -> dict:
         """u1 of the next step without loads (cached for the state and dt)."""
         fac = self._newmark(dt)
-        key = (self._gen, self._nm.dt)
-        if self._free is None or self._free["key"] != key:
+        if not self._free_fresh():
             r = self._free_rhs()
-            self._free = {"key": key, "u": fac.solve(r), "rhs": r}
+            self._keep_free(fac.solve(r), r)
         return self._free
+
+    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
+        """Keep u, the free solution of the next step (right-hand side r), for the step."""
+        self._free = {"key": (self._gen, self._nm.dt), "u": u, "rhs": r}
+
+    def _free_fresh(self) -> bool:
+        """True when the kept free solution is that of the next step from this state."""
+        nm, free = self._nm, self._free
+        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
 
     def _free_rhs(self) -> np.ndarray:
         """[M C] (S X): the next step's right-hand side without loads (one compiled pass where

@@ -25,11 +25,9 @@ import tti_ckernels
 
 from .kernels import ELEMENT_OF  # the C element search
 
-SOURCE = r"""
-#include <stdint.h>
-#include <stddef.h>
-#include <stdlib.h>
-""" + ELEMENT_OF + r"""
+# The functions (after the includes and ELEMENT_OF): pair_kernels.py compiles them again
+# beside the vertical kernels, to call them from C.
+FUNCTIONS = r"""
 
 /* Points x (clipped onto [0, length]; NaN -> 0): element e (searchsorted right - 1, clipped),
    DOFs (m, 6) from el_dofs (n_el, 6) and W (m, 16) = [1 xi xi^2 xi^3] @ table[e] (4 x 16). */
@@ -197,6 +195,7 @@ void lat_superpose_step(int n, int nl, const double *const *Z, const int64_t *lo
     }
 }
 """
+SOURCE = "#include <stdint.h>\n#include <stddef.h>\n#include <stdlib.h>\n" + ELEMENT_OF + FUNCTIONS
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 LIB = tti_ckernels.load("tti_lateral_kernels", SOURCE, {

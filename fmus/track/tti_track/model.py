@@ -627,10 +627,17 @@ class TrackModel(NewmarkState):
                     u1, open_end = act.solve(fac, u_star, act.k + nm.a1 * act.c, h, open_start, r)
                 X1 = nm.T @ X
                 X1 += nm.G[:, None] * u1
+        self._commit_step(x, F, dt, X1, u_star, r, open_start, open_end)
+
+    def _commit_step(self, x, F, dt, X1, u_star, r=None, open_start=None, open_end=None) -> None:
+        """The step from this state with loads F at x is X1 (its u* kept, and with tensionless
+        supports its right-hand side r and open sets, for a repeated step)."""
+        act = self._active
         X1.flags.writeable = False
         self._last = {"gen": self._gen, "dt": dt, "x": x.copy(), "F": F.copy(), "X1": X1,
                       "u_star": u_star, "rhs": r if act is not None else None,
-                      "open_start": open_start, "open_end": open_end}
+                      "open_start": self._open if open_start is None else open_start,
+                      "open_end": open_end}
         self._X = X1
         if act is not None:
             self._open = open_end
@@ -693,9 +700,7 @@ class TrackModel(NewmarkState):
         # a prediction at any subset of the contact points shares it with the step
         key = (self._gen, self._newmark_c.dt)
         if self._free is None or self._free["key"] != key:
-            u = fac.solve(r := self._free_rhs())
-            self._free = {"key": key, "u": u, "rhs": r,
-                          "u_ptr": kernels.ptr(u) if self._lib is not None else None}
+            self._keep_free(fac.solve(r := self._free_rhs()), r)
         if self._lib is not None:
             z_free, C = self._predict_compiled(x, self._free["u"], self._free["u_ptr"])
             if self._active is not None and self._open.any():
@@ -716,6 +721,25 @@ class TrackModel(NewmarkState):
         if self._active is not None and self._open.any():
             C = self.influence(xs, dt) * (on[:, None] & on[None, :])
         return z_free, C
+
+    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
+        """Keep u, the free solution of the next step (right-hand side r), for the step."""
+        self._free = {"key": (self._gen, self._newmark_c.dt), "u": u, "rhs": r,
+                      "u_ptr": kernels.ptr(u) if self._lib is not None else None}
+
+    def _free_fresh(self) -> bool:
+        """True when the kept free solution is that of the next step from this state."""
+        nm, free = self._newmark_c, self._free
+        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
+
+    def _superposable(self, dt: float) -> bool:
+        """True when step(x, F, dt) would add the loads to the kept free solution with the
+        kernels (superpose_step): linear, no window, not a repeated step. The two-rail track
+        (rail_pair.py) does that step for both rails at once and commits it (_commit_step)."""
+        nm, last = self._newmark_c, self._last
+        return (self._lib is not None and self._active is None and self._window is None
+                and nm is not None and dt == nm.dt and self._free_fresh()
+                and (last is None or last["gen"] != self._gen))
 
     def _free_rhs(self) -> np.ndarray:
         """[M C] (S X) (+ the constant loads): the next step's right-hand side without loads."""

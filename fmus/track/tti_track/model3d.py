@@ -26,6 +26,7 @@ from .lateral import LateralRail
 from .lateral_params import LateralParams, validate_lateral
 from .model import TrackModel
 from .rail import rail_mesh
+from .rail_pair import RailPair
 
 SIDES = ("left", "right")
 OUTPUTS = ("z", "v", "y", "vy", "roll", "vroll")  # the running surface's, in this order
@@ -193,6 +194,8 @@ class TrackModel3D:
         validate_lateral(lateral)
         self.rails = tuple(Rail3D(spec, lateral, solver, compiled) for _ in SIDES)
         self.length = self.rails[0].length
+        # both rails in one kernel call per job where it applies (rail_pair.py), else per rail
+        self._pair = RailPair.make(self.rails) if compiled else None
 
     @staticmethod
     def _rows(*arrays):
@@ -213,6 +216,8 @@ class TrackModel3D:
     def step(self, x, e, F, Fy, dt: float) -> None:
         """One Newmark step of both rails; on a bad input neither rail changes."""
         x, e, F, Fy = self._rows(x, e, F, Fy)
+        if self._pair is not None and self._pair.step(x, e, F, Fy, dt):
+            return
         # Both rails' inputs and dt are checked first (every rule of both models' steps): after
         # that a linear step cannot fail. A tensionless solve still may (no convergence): then
         # the left rail, stepped already, is put back.
@@ -231,18 +236,27 @@ class TrackModel3D:
     def response(self, x, e) -> dict:
         """{z, v, y, vy, roll, vroll} each (2, n) at the contact points."""
         x, e = self._rows(x, e)
-        out = np.empty((6, 2, x.shape[1]))
-        for i, rail in enumerate(self.rails):
-            rail.response_into(x[i], e[i], out, i)
+        out = None
+        if self._pair is not None and x.shape == e.shape:
+            out = self._pair.response(x, e)
+        if out is None:
+            out = np.empty((6, 2, x.shape[1]))
+            for i, rail in enumerate(self.rails):
+                rail.response_into(x[i], e[i], out, i)
         return {q: out[i] for i, q in enumerate(OUTPUTS)}
 
     def predict(self, x, e, dt: float) -> dict:
         """{z_free, v_free, y_free, vy_free} (2, n) and {czz, czy, cyz, cyy} (2, n, n)."""
         x, e = self._rows(x, e)
-        m = x.shape[1]
-        out_f, out_c = np.empty((4, 2, m)), np.empty((4, 2, m, m))
-        for i, rail in enumerate(self.rails):
-            rail.predict_into(x[i], e[i], dt, out_f, out_c, i)
+        out = None
+        if self._pair is not None and x.shape == e.shape:
+            out = self._pair.predict(x, e, dt)
+        if out is None:
+            m = x.shape[1]
+            out = np.empty((4, 2, m)), np.empty((4, 2, m, m))
+            for i, rail in enumerate(self.rails):
+                rail.predict_into(x[i], e[i], dt, *out, i)
+        out_f, out_c = out
         return {**{q: out_f[i] for i, q in enumerate(FREE)},
                 **{q: out_c[i] for i, q in enumerate(COMPLIANCES)}}
 

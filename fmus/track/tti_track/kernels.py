@@ -7,7 +7,8 @@ of a dozen more. Each kernel here does one of those jobs in one call:
 
 - `newmark_rhs`: the step's load-free right-hand side [M C] (S X) in one pass;
 - `band_solve`: L L^T x = b in place with the dpbtrf factor (lower band storage), any number
-  of right-hand sides (the reciprocals of the diagonal precomputed);
+  of right-hand sides (the reciprocals of the diagonal precomputed); `band_solve_rows` the
+  same for several right-hand sides side by side (the K_eff^-1 columns of an element);
 - `hermite`: element, local coordinate and Hermite weights of points on the rail;
 - `contact_response`: the rail at contact points and their (m, m) compliance from cached
   K_eff^-1 columns;
@@ -113,6 +114,48 @@ void band_solve(int n, int kd, const double *c, const double *inv, double *x, in
     }
 }
 
+/* Two doubles as one value of GCC's (and clang's) vector extension: each operation on it is
+   the IEEE operation on each lane (x86-64: one SSE2 instruction), so a lane computes what the
+   scalar code computes, bit for bit. */
+typedef double v2d __attribute__((vector_size(16), aligned(8)));
+
+/* band_solve of k right-hand sides held as the rows of x (n, k) row-major (column r of the
+   system in x[i k + r]): the same arithmetic per column, pairs of columns in the two lanes of
+   a v2d (several right-hand sides in one sweep of the factor, ~2x faster than column by
+   column). */
+void band_solve_rows(int n, int kd, const double *c, const double *inv, double *x, int k)
+{
+    const int ld = kd + 1, h = k / 2, odd = k & 1;
+    for (int j = 0; j < n; j++) {
+        const double *col = c + (size_t)j * ld;
+        double *xj = x + (size_t)j * k;
+        v2d *yj = (v2d *)xj;
+        for (int p = 0; p < h; p++) yj[p] = yj[p] * inv[j];
+        if (odd) xj[k - 1] = xj[k - 1] * inv[j];
+        const int m = n - 1 - j < kd ? n - 1 - j : kd;
+        for (int d = 1; d <= m; d++) {
+            double *xd = xj + (size_t)d * k;
+            v2d *vd = (v2d *)xd;
+            for (int p = 0; p < h; p++) vd[p] -= col[d] * yj[p];
+            if (odd) xd[k - 1] -= col[d] * xj[k - 1];
+        }
+    }
+    for (int j = n - 1; j >= 0; j--) {
+        double *xj = x + (size_t)j * k;
+        v2d *yj = (v2d *)xj;
+        for (int p = 0; p < h; p++) yj[p] = yj[p] * inv[j];
+        if (odd) xj[k - 1] = xj[k - 1] * inv[j];
+        const int m = j < kd ? j : kd;
+        for (int d = 1; d <= m; d++) {
+            const double f = c[d + (size_t)(j - d) * ld];
+            double *xd = xj - (size_t)d * k;
+            v2d *vd = (v2d *)xd;
+            for (int p = 0; p < h; p++) vd[p] -= f * yj[p];
+            if (odd) xd[k - 1] -= f * xj[k - 1];
+        }
+    }
+}
+
 /* Element e, Hermite weights N (m, 4) and free DOFs (m, 4) of rail points x. clip = 1: points
    off the track (or not finite) go to its nearest end (0 for NaN, inf), as TrackModel._locate;
    clip = 2: such points get zero weights instead, and e = -1 marks every point whose weights
@@ -209,6 +252,7 @@ void superpose_step(int n, int nl, const double *const *Z, const int64_t *lo, co
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 LIB = tti_ckernels.load("tti_track_kernels", SOURCE, {
     "band_solve": [_I, _I, _P, _P, _P, _I, _I],
+    "band_solve_rows": [_I, _I, _P, _P, _P, _I],
     "newmark_rhs": [_I, _P, _P, _P, _P, _P, _P, _P, _P],
     "csr_state": [_I, _I, _P, _P, _P, _P, _P],
     "hermite": [_I, _P, _I, _D, _I, _P, _P, _P, _P, _P, _P, _P, _P],

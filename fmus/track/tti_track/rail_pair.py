@@ -189,7 +189,7 @@ class RailPair:
                 self._nm[s] = nm
 
     def _scratch(self, m: int) -> None:
-        if self._scratch_m != m:
+        if self._scratch_m < m:  # (grown only: the prediction reads fewer slots than a step)
             self._miss = np.empty(3 * 2 * len(self.rails) * max(m, 1), np.int64)
             self._nmiss = np.zeros(2, np.int64)  # (count, status)
             self._pmiss, self._pn = pair_kernels.ptr(self._miss), pair_kernels.ptr(self._nmiss)

@@ -37,6 +37,10 @@ class BandedCholesky:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._lib is not None:  # one call, any number of right-hand sides (~4x dtbsv pair)
+            if b.ndim == 2 and b.shape[1] > 1:  # side by side (the same arithmetic per column)
+                x = np.array(b, dtype=float, order="C")
+                self._lib.band_solve_rows(*self._args, kernels.ptr(x), x.shape[1])
+                return x
             x = np.array(b, dtype=float, order="F")
             self._lib.band_solve(*self._args, kernels.ptr(x), 1 if x.ndim == 1 else x.shape[1],
                                  self.n)

@@ -523,6 +523,58 @@ def test_compiled_kernels_equal_the_numpy_path():
         assert np.allclose(rf[key], rs[key], rtol=0, atol=tol), key
 
 
+@pytest.mark.parametrize("name, one_solve", [("slab", True), ("ballast", True), ("slab", False)])
+def test_both_rails_in_one_kernel_call_equal_the_per_rail_path_bit_for_bit(name, one_solve):
+    """rail_pair.py (both rails' prediction, step and response in one call each, the free
+    solutions of both rails in one two-lane solve) against model3d's per-rail path: the same C
+    functions in the same order, so the same bits (the brief allows 1e-12; none is needed).
+    Different loads per rail, moving over several elements (new K_eff^-1 columns on the way);
+    one_solve False: each rail's free solution solved on its own. Then a bad load (the per-rail
+    path names it, nothing changes) and a restored, repeated step (the per-rail path's
+    re-step by superposition) on both models."""
+    spec = preset(name, length=60.0)
+    pair, per_rail = TrackModel3D(spec), TrackModel3D(spec)
+    assert pair._pair is not None  # (the machine has a C compiler)
+    per_rail._pair = None
+    if not one_solve:
+        pair._pair.shared = [False, False]
+    x = np.array([[20.0, 22.5, 37.5, 40.0], [20.1, 22.6, 37.4, 40.2]])
+    e = np.array([[0.01, -0.005, 0.0, 0.02], [-0.01, 0.0, 0.004, 0.0]])
+    F = np.array([[70e3, 65e3, 72e3, 0.0], [60e3, 66e3, 71e3, 69e3]])
+    Fy = np.array([[5e3, -2e3, 0.0, 1e3], [-4e3, 0.0, 0.0, 3e3]])
+    for m in (pair, per_rail):
+        m.static_solve(x, e, F, Fy, 80.0)
+    for n in range(40):  # 40 steps of 8 mm: every load crosses an element boundary
+        x = x + 80.0 * DT
+        Fn, Fyn = F * (1.0 + 0.02 * np.sin(n)), Fy * np.cos(0.3 * n)
+        p, q = pair.predict(x, e, DT), per_rail.predict(x, e, DT)
+        assert all(np.array_equal(p[k], q[k]) for k in q)
+        assert pair._pair.step(x, e, Fn, Fyn, DT)  # (the pair's step, not the fallback)
+        per_rail.step(x, e, Fn, Fyn, DT)
+        r, s = pair.response(x, e), per_rail.response(x, e)
+        assert all(np.array_equal(r[k], s[k]) for k in s)
+    assert np.abs(r["y"]).max() > 0 and not np.array_equal(r["z"][0], r["z"][1])
+    # a bad load on the right rail: named by the per-rail path, neither rail changed
+    before = pair.get_state()
+    bad = Fn.copy()
+    bad[1, 2] = np.nan
+    pair.predict(x, e, DT)
+    with pytest.raises(ParameterError, match=r"contact\[3\]\.right\.F"):
+        pair.step(x, e, bad, Fyn, DT)
+    after = pair.get_state()
+    assert all(np.array_equal(before[a][b][c], after[a][b][c]) for a in before
+               for b in before[a] for c in ("u", "v", "a"))
+    # predict, step, restore, step again with other loads (the per-rail re-step)
+    for m in (pair, per_rail):
+        m.predict(x, e, DT)
+        saved = m.get_state()
+        m.step(x, e, Fn, Fyn, DT)
+        m.set_state(saved)
+        m.step(x, e, 1.01 * Fn, Fyn, DT)
+    r, s = pair.response(x, e), per_rail.response(x, e)
+    assert all(np.array_equal(r[k], s[k]) for k in s)
+
+
 def test_fmu_batched_reads_of_a_few_slots_equal_those_of_every_slot_bit_for_bit(md, unzipped):
     """A tuple of contact/monitor variables (with any other Real variable in it) is answered in
     one pass over the slots it reads (tti_track3d_io.py). A few slots must give the values of

@@ -37,6 +37,12 @@ from .solvers import SOLVERS
 _POWERS = np.arange(4.0)
 
 
+class _Columns(OrderedDict):
+    """K_eff^-1 columns per rail element (LRU) of the factorization for step size `dt` [s]."""
+
+    dt = None
+
+
 class LateralRail(NewmarkState):
     """Lateral-torsional FE model of one rail: sparse M, C, K over the free DOFs and the state.
 
@@ -98,7 +104,7 @@ class LateralRail(NewmarkState):
         self._factor = None
         self._static_factor = None
         self._free = None
-        self._cols: OrderedDict = OrderedDict()
+        self._cols = _Columns()
         self._wcache: dict = {}
         self._tv = None  # (Newmark, T[1] contiguous, its address) for the kernels
 
@@ -260,7 +266,9 @@ class LateralRail(NewmarkState):
         self._nm = Newmark(self.gamma, self.beta, dt)
         self._factor = self._solver(self._nm.effective(self.K, self.C, self.M),
                                     compiled=self._compiled)
-        self._cols.clear()
+        if self._cols.dt != self._nm.dt:  # (equal rails share the cache: rail_pair.py)
+            self._cols.clear()
+            self._cols.dt = self._nm.dt
         return self._factor
 
     def check_step(self, dt: float) -> None:

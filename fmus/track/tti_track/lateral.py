@@ -307,7 +307,8 @@ class LateralRail(NewmarkState):
 
     def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
         """Keep u, the free solution of the next step (right-hand side r), for the step."""
-        self._free = {"key": (self._gen, self._nm.dt), "u": u, "rhs": r}
+        self._free = {"key": (self._gen, self._nm.dt), "u": u, "rhs": r,
+                      "u_ptr": lateral_kernels.ptr(u) if self._lib is not None else None}
 
     def _free_fresh(self) -> bool:
         """True when the kept free solution is that of the next step from this state."""

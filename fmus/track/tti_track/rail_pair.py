@@ -91,9 +91,11 @@ class RailPair:
         self.rails = rails
         self.lib = pair_kernels.LIB
         v0, l0 = rails[0].vertical, rails[0].lateral
-        self.shared = [all(_same_matrices(r.vertical, v0)
+        self.shared = [all(_same_matrices(r.vertical, v0) and r.vertical.layout.newmark
+                           == v0.layout.newmark
                            and np.array_equal(r.vertical._f_const, v0._f_const) for r in rails),
-                       all(_same_matrices(r.lateral, l0) for r in rails)]
+                       all(_same_matrices(r.lateral, l0) and (r.lateral.gamma, r.lateral.beta)
+                           == (l0.gamma, l0.beta) for r in rails)]
         # Equal matrices: the rails' models share their caches of K_eff^-1 columns too (the
         # same numbers; a per-rail step of the right rail finds the columns the left computed)
         for r in rails[1:]:
@@ -125,6 +127,7 @@ class RailPair:
         self._tv = [None] * len(rails)   # (and their row T[1], contiguous)
         self._one_factor = {}            # (kind, factors) -> the rails' factors are equal
         self._scratch_m = -1
+        self._lx = {}                    # id(lateral model) -> (its state, the address)
 
     # ------------------------------------------------------------------ shared parts
     def _usable(self) -> bool:
@@ -159,9 +162,9 @@ class RailPair:
                     csr, S, f, Xa, Xb = a._mc_args, a._S_ptr, a._f_ptr, a._x_ptr(), b._x_ptr()
                 else:
                     csr, S, f = a._mc, ptr(a._nm.S), None
-                    Xa, Xb = (ptr(_contiguous_state(m)) for m in stale)
+                    Xa, Xb = self._lateral_x(a), self._lateral_x(b)
                 nms = [m._newmark_c if kind == 0 else m._nm for m in stale]
-                if csr is not None and np.array_equal(nms[0].S, nms[1].S):
+                if csr is not None and nms[0].dt == nms[1].dt:  # (and gamma, beta: `shared`)
                     buf = np.empty(10 * n)  # scratch (4n), rhs (n, 2), work (n, 2), u_a, u_b
                     p = ptr(buf)
                     self.lib.free_pair(n, *csr, S, Xa, Xb, f, fac.kd, *fac._args[2:], p,
@@ -181,12 +184,20 @@ class RailPair:
             st, v, lat = self.structs[s], r.vertical, r.lateral
             st.v.X, st.v.u_free = v._x_ptr(), v._free["u_ptr"]
             st.v.T, st.v.G = v._nm_ptrs
-            st.l.X, st.l.u_free = ptr(_contiguous_state(lat)), ptr(lat._free["u"])
+            st.l.X, st.l.u_free = self._lateral_x(lat), lat._free["u_ptr"]
             nm = lat._nm
             if self._nm[s] is not nm:
                 Tv = self._tv[s] = np.ascontiguousarray(nm.T[1])
                 st.l.T, st.l.G, st.Tv, st.gv = ptr(nm.T), ptr(nm.G), ptr(Tv), float(nm.G[1])
                 self._nm[s] = nm
+
+    def _lateral_x(self, lat) -> int:
+        """Address of a lateral model's state (C order), taken once per state."""
+        held = self._lx.get(id(lat))
+        if held is None or held[0] is not lat._X:
+            X = _contiguous_state(lat)
+            held = self._lx[id(lat)] = (X, pair_kernels.ptr(X))
+        return held[1]
 
     def _scratch(self, m: int) -> None:
         if self._scratch_m < m:  # (grown only: the prediction reads fewer slots than a step)
@@ -267,12 +278,10 @@ class RailPair:
         """(6, 2, m) in model3d's OUTPUTS order, or None (the per-rail path answers)."""
         if not self._usable():
             return None
-        if any(r.lateral._X.flags.c_contiguous is False for r in self.rails):
-            return None
         ptr = pair_kernels.ptr
         for s, r in enumerate(self.rails):
             st = self.structs[s]
-            st.v.X, st.l.X = r.vertical._x_ptr(), ptr(r.lateral._X)
+            st.v.X, st.l.X = r.vertical._x_ptr(), self._lateral_x(r.lateral)
         x, e = np.ascontiguousarray(x), np.ascontiguousarray(e)
         nr, m = x.shape
         out = np.empty((6, nr, m))

@@ -5,8 +5,9 @@ rail) at 83 m/s on 200 m of slab track, dt = 1e-4 s.
     python benchmarks/track3d_step.py [--fmu]
 
 Prints the median us per macro step of: the 2D TrackModel (one rail), the 3D model (two rails,
-vertical + lateral), and the ratios 3D / 2D and 3D / (2 x 2D) (what the lateral model adds per
-rail). With --fmu also both built FMUs under fmpy with an exact-scheme master's traffic (set the
+vertical + lateral) through its compiled two-rail path (rail_pair.py) and through the per-rail
+path it replaces (model3d.Rail3D: four models' passes), and the ratios 3D / 2D and
+3D / (2 x 2D) (what the lateral model adds per rail). With --fmu also both built FMUs under fmpy with an exact-scheme master's traffic (set the
 positions, read the prediction of the used slots, set the forces, do_step, read the outputs).
 The shared machine's load average is printed beside them: other jobs make the numbers noisy.
 """
@@ -30,29 +31,34 @@ X0 = 60.0 + np.array([0.0, 2.5, 17.5, 20.0])
 def main():
     spec = preset("slab", length=LENGTH)
     m2 = TrackModel(spec)
-    m3 = TrackModel3D(spec)
+    m3, per_rail = TrackModel3D(spec), TrackModel3D(spec)
+    per_rail._pair = None  # the per-rail path (what a layout the pair cannot take runs)
     F = np.full(4, 70e3)
     x3 = lambda i: np.stack([X0, X0]) + V * i * DT
     e3 = np.array([[0.01, 0.005, -0.01, 0.0], [-0.01, 0.0, 0.004, 0.002]])
     F3, Fy3 = np.stack([F, F]), np.array([[3e3, -1e3, 0.0, 2e3], [-3e3, 1e3, 0.5e3, 0.0]])
     m2.static_solve(X0, F)
-    m3.static_solve(x3(0), e3, F3, Fy3)
+    for m in (m3, per_rail):
+        m.static_solve(x3(0), e3, F3, Fy3)
 
     def step2(i):
         x = X0 + V * i * DT
         m2.predict(x, DT)
         m2.step(x, F, DT)
 
-    def step3(i):
-        x = x3(i)
-        m3.predict(x, e3, DT)
-        m3.step(x, e3, F3, Fy3, DT)
+    def stepper(m):
+        def step3(i):
+            x = x3(i)
+            m.predict(x, e3, DT)
+            m.step(x, e3, F3, Fy3, DT)
+        return step3
 
     load = os.getloadavg()[0]
-    t2, t3 = median_us(step2), median_us(step3)
+    t2, t3, tr = median_us(step2), median_us(stepper(m3)), median_us(stepper(per_rail))
     print(f"200 m slab track, 4 contacts per rail, predict + step (load average {load:.2f}):")
     print(f"  2D one rail     {t2:7.0f} us")
     print(f"  3D two rails    {t3:7.0f} us   3D/2D = {t3 / t2:.2f}   3D/(2 x 2D) = {t3 / (2 * t2):.2f}")
+    print(f"  3D per rail     {tr:7.0f} us   (the path before rail_pair.py: {tr / t3:.2f} x the two-rail path)")
 
 
 def fmu_traffic():

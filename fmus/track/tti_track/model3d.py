@@ -13,6 +13,12 @@ left and right is zero and the coupling is exact whenever the vertical track is 
 Below the rail laterally: a half sleeper on the ballast's lateral spring for the `ballast` kind,
 rigid for every other kind (slab, rigid, double_block, bridge, continuum, transition: a concrete
 base or bed that the fastener's guide plates are anchored to). Plain numpy; nothing about FMI.
+
+Speed: where it applies (compiled kernels, Euler-Bernoulli rail, linear track without a moving
+window, see rail_pair.py) TrackModel3D predicts, steps and answers for both rails in one kernel
+call each (RailPair), on the rails' own models and with the same C functions as the per-rail
+path here (Rail3D), so the answers are the same bits; elsewhere, and for any input the per-rail
+path must name, Rail3D answers.
 """
 from __future__ import annotations
 

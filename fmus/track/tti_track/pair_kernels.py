@@ -245,14 +245,18 @@ void pair_step(const rail_t *r, int nr, int m, const double *x, const double *e,
 }
 
 /* The running surface of nr rails at m points each (x, e (nr, m)): out (6, nr, m) z, v, y, vy,
-   roll, vroll (model3d.Rail3D.response_into: z = e roll + z_rail, v likewise). */
-void pair_response(const rail_t *r, int nr, int m, const double *x, const double *e, double *out)
+   roll, vroll (model3d.Rail3D.response_into: z = e roll + z_rail, v likewise); status 0, or
+   -2 out of memory (out not written). */
+void pair_response(const rail_t *r, int nr, int m, const double *x, const double *e, double *out,
+                   int64_t *status)
 {
+    status[0] = -2;
     double *buf = malloc(sizeof(double) * (4 * (size_t)m + 16 * (size_t)m + 2 * (size_t)m
                                            + (size_t)m * m));
     int64_t *ibuf = malloc(sizeof(int64_t) * (m + 4 * (size_t)m + m + 6 * (size_t)m));
     const double **Z = malloc(sizeof(double *) * (size_t)m);
     if (!buf || !ibuf || !Z) { free(buf); free(ibuf); free(Z); return; }
+    status[0] = 0;
     double *N1 = buf, *W16 = N1 + 4 * (size_t)m, *z = W16 + 16 * (size_t)m, *v = z + m, *Cd = v + m;
     int64_t *e1 = ibuf, *dofs1 = e1 + m, *le = dofs1 + 4 * (size_t)m, *ldofs = le + m;
     const size_t q = (size_t)nr * m;
@@ -311,6 +315,6 @@ LIB = tti_ckernels.load("tti_pair_kernels", SOURCE, {
     "free_pair": [_I, _P, _P, _P, _P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P],
     "pair_predict": [_P, _I, _I, _P, _P, _D, _D, _D, _P, _P, _P, _P],
     "pair_step": [_P, _I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P],
-    "pair_response": [_P, _I, _I, _P, _P, _P],
+    "pair_response": [_P, _I, _I, _P, _P, _P, _P],
 })
 ptr = lateral_kernels.ptr

@@ -206,12 +206,14 @@ class RailPair:
             self._pmiss, self._pn = pair_kernels.ptr(self._miss), pair_kernels.ptr(self._nmiss)
             self._scratch_m = m
 
-    def _add_missing(self) -> None:
+    def _add_missing(self) -> bool:
+        """Compute the columns the last kernel call missed; False if it ran out of memory."""
         k = int(self._nmiss[0])
         if k < 0:
-            raise MemoryError("pair_kernels: out of memory")
+            return False
         for s, kind, e in self._miss[:3 * k].reshape(k, 3).tolist():
             self.tables[s][kind].add(e)
+        return True
 
     # ------------------------------------------------------------------ the jobs
     def predict(self, x, e, dt: float):
@@ -233,12 +235,13 @@ class RailPair:
         ptr = pair_kernels.ptr
         args = (self.structs, nr, m, ptr(x), ptr(e), *self._a145(), ptr(out_f), ptr(out_c),
                 self._pmiss, self._pn)
-        for _ in range(3):
+        for _ in range(3):  # (a second call finds every column)
             self.lib.pair_predict(*args)
             if not self._nmiss[0]:
                 return out_f, out_c
-            self._add_missing()
-        raise AssertionError("pair_predict: columns still missing after they were computed")
+            if not self._add_missing():
+                break
+        return None
 
     def _a145(self):
         nm = self.rails[0].lateral._nm  # (the vertical rails' coefficients: the same gamma, beta, dt)
@@ -285,5 +288,6 @@ class RailPair:
         x, e = np.ascontiguousarray(x), np.ascontiguousarray(e)
         nr, m = x.shape
         out = np.empty((6, nr, m))
-        self.lib.pair_response(self.structs, nr, m, ptr(x), ptr(e), ptr(out))
-        return out
+        self._scratch(m)
+        self.lib.pair_response(self.structs, nr, m, ptr(x), ptr(e), ptr(out), self._pn + 8)
+        return None if self._nmiss[1] else out

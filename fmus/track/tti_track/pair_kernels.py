@@ -10,8 +10,8 @@ lateral_kernels.py sources are compiled in here again), so the answers are the s
 
 - `free_pair`: both rails' free solutions of the next step of one model kind (vertical or
   lateral): the right-hand sides (newmark_rhs's arithmetic) and one sweep of the banded
-  factor for both (band_solve's arithmetic per column; the rails in the two lanes of one
-  (n, 2) array, which the compiler's vectorizer runs side by side);
+  factor for both (band_solve_rows: band_solve's arithmetic per column), the rails in the two
+  lanes of one (n, 2) array;
 - `pair_predict`: per rail the vertical prediction (hermite, contact_response), the rail now
   (z, v) and lateral_kernels' rail3d_predict, written into the (quantity, rail, ...) arrays;
 - `pair_step`: per rail the validation of the contact loads (lat_loads), and the superposition
@@ -62,14 +62,11 @@ static int missing(int64_t *miss, int64_t *n_miss, int s, int k, int64_t e)
     return 1;
 }
 
-/* Two doubles, one per rail, as one value of GCC's (and clang's) vector extension: each
-   operation on it is the IEEE operation on each lane (x86-64: one SSE2 instruction). */
-typedef double v2d __attribute__((vector_size(16), aligned(8)));
-
-/* Both rails' free solutions of one model kind, the two rails in the two lanes of (n, 2)
-   arrays: r = [M C] (S X_s) (+ f) as newmark_rhs computes each (w: scratch (2n, 2)), then
-   L L^T x = r as band_solve solves each column (c, inv: the lower band factor of dpbtrf and
-   the reciprocals of its diagonal), x written out as u_a, u_b (n each). */
+/* Both rails' free solutions of one model kind, the two rails in the two lanes (v2d, see
+   band_solve_rows) of (n, 2) arrays: r = [M C] (S X_s) (+ f) as newmark_rhs computes each (w:
+   scratch (2n, 2)), then L L^T x = r as band_solve solves each column (band_solve_rows; c,
+   inv: the lower band factor of dpbtrf and the reciprocals of its diagonal), x written out as
+   u_a, u_b (n each). */
 void free_pair(int n, const int32_t *indptr, const int32_t *indices, const double *data,
                const double *S, const double *Xa, const double *Xb, const double *f, int kd,
                const double *c, const double *inv, double *w_, double *r_, double *x_,
@@ -91,22 +88,7 @@ void free_pair(int n, const int32_t *indptr, const int32_t *indices, const doubl
         r[i] = s;
         x[i] = s;
     }
-    const int ld = kd + 1;
-    for (int j = 0; j < n; j++) {
-        const double *col = c + (size_t)j * ld;
-        const v2d y = x[j] * inv[j];
-        const int m = n - 1 - j < kd ? n - 1 - j : kd;
-        x[j] = y;
-        for (int d = 1; d <= m; d++)
-            x[j + d] -= col[d] * y;
-    }
-    for (int j = n - 1; j >= 0; j--) {
-        const v2d y = x[j] * inv[j];
-        const int m = j < kd ? j : kd;
-        x[j] = y;
-        for (int d = 1; d <= m; d++)
-            x[j - d] -= c[d + (size_t)(j - d) * ld] * y;
-    }
+    band_solve_rows(n, kd, c, inv, x_, 2);
     for (int i = 0; i < n; i++) {
         ua[i] = x[i][0];
         ub[i] = x[i][1];

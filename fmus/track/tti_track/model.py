@@ -738,7 +738,7 @@ class TrackModel(NewmarkState):
         (rail_pair.py) does that step for both rails at once and commits it (_commit_step)."""
         nm, last = self._newmark_c, self._last
         return (self._lib is not None and self._active is None and self._window is None
-                and nm is not None and dt == nm.dt and self._free_fresh()
+                and nm is not None and (dt == nm.dt or nm.same_step(dt)) and self._free_fresh()
                 and (last is None or last["gen"] != self._gen))
 
     def _free_rhs(self) -> np.ndarray:

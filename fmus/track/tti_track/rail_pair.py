@@ -254,8 +254,9 @@ class RailPair:
             return False
         for r in self.rails:
             lat = r.lateral
-            if not (r.vertical._superposable(dt) and lat._nm is not None and dt == lat._nm.dt
-                    and lat._free_fresh()):
+            nm = lat._nm  # (a step size equal to the factorization's up to round-off: its own)
+            if not (r.vertical._superposable(dt) and nm is not None
+                    and (dt == nm.dt or nm.same_step(dt)) and lat._free_fresh()):
                 return False
         for t in self._all_tables:
             t.follow_factor()

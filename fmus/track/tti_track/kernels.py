@@ -122,8 +122,8 @@ typedef double v2d __attribute__((vector_size(16), aligned(8)));
 /* The sweeps of band_solve_rows for h pairs of columns (h a constant where it is inlined:
    the loop over the pairs unrolled). */
 static inline __attribute__((always_inline))
-void band_pairs(int n, int kd, const double *c, const double *rt, const double *inv, double *x,
-                int k, const int h)
+void band_pairs(int n, int kd, const double *c, const double *inv, double *x, int k,
+                const int h)
 {
     const int ld = kd + 1;
     for (int j = 0; j < n; j++) {
@@ -137,30 +137,28 @@ void band_pairs(int n, int kd, const double *c, const double *rt, const double *
         }
     }
     for (int j = n - 1; j >= 0; j--) {
-        const double *row = rt + (size_t)j * ld;
         v2d *yj = (v2d *)(x + (size_t)j * k);
         for (int p = 0; p < h; p++) yj[p] = yj[p] * inv[j];
         const int m = j < kd ? j : kd;
         for (int d = 1; d <= m; d++) {
             v2d *yd = (v2d *)(x + (size_t)(j - d) * k);
-            for (int p = 0; p < h; p++) yd[p] -= row[d] * yj[p];
+            const double f = c[d + (size_t)(j - d) * ld];
+            for (int p = 0; p < h; p++) yd[p] -= f * yj[p];
         }
     }
 }
 
 /* band_solve of k right-hand sides held as the rows of x (n, k) row-major (column r of the
    system in x[i k + r]): the same arithmetic per column, pairs of columns in the two lanes of
-   a v2d, one sweep of the factor for all (2 to 3x faster than column by column). rt: the
-   factor by rows, rt[d + j (kd + 1)] = L[j, j - d] (the back substitution's reads contiguous;
-   the same numbers as c). An odd last column is solved on its own (band_solve). */
-void band_solve_rows(int n, int kd, const double *c, const double *rt, const double *inv,
-                     double *x, int k)
+   a v2d, one sweep of the factor for all (2 to 3x faster than column by column). An odd last
+   column is solved on its own (band_solve's loop). */
+void band_solve_rows(int n, int kd, const double *c, const double *inv, double *x, int k)
 {
     const int h = k / 2;
-    if (h == 1) band_pairs(n, kd, c, rt, inv, x, k, 1);       /* two rails' free solutions */
-    else if (h == 2) band_pairs(n, kd, c, rt, inv, x, k, 2);  /* a vertical element's columns */
-    else if (h == 3) band_pairs(n, kd, c, rt, inv, x, k, 3);  /* a lateral element's columns */
-    else if (h > 0) band_pairs(n, kd, c, rt, inv, x, k, h);
+    if (h == 1) band_pairs(n, kd, c, inv, x, k, 1);       /* two rails' free solutions */
+    else if (h == 2) band_pairs(n, kd, c, inv, x, k, 2);  /* a vertical element's columns */
+    else if (h == 3) band_pairs(n, kd, c, inv, x, k, 3);  /* a lateral element's columns */
+    else if (h > 0) band_pairs(n, kd, c, inv, x, k, h);
     if (k & 1) {  /* the last column, strided by k: band_solve's loop on it */
         const int ld = kd + 1;
         double *xl = x + k - 1;
@@ -176,7 +174,7 @@ void band_solve_rows(int n, int kd, const double *c, const double *rt, const dou
             const int m = j < kd ? j : kd;
             xl[(size_t)j * k] = y;
             for (int d = 1; d <= m; d++)
-                xl[(size_t)(j - d) * k] -= rt[(size_t)j * ld + d] * y;
+                xl[(size_t)(j - d) * k] -= c[d + (size_t)(j - d) * ld] * y;
         }
     }
 }
@@ -277,7 +275,7 @@ void superpose_step(int n, int nl, const double *const *Z, const int64_t *lo, co
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 LIB = tti_ckernels.load("tti_track_kernels", SOURCE, {
     "band_solve": [_I, _I, _P, _P, _P, _I, _I],
-    "band_solve_rows": [_I, _I, _P, _P, _P, _P, _I],
+    "band_solve_rows": [_I, _I, _P, _P, _P, _I],
     "newmark_rhs": [_I, _P, _P, _P, _P, _P, _P, _P, _P],
     "csr_state": [_I, _I, _P, _P, _P, _P, _P],
     "hermite": [_I, _P, _I, _D, _I, _P, _P, _P, _P, _P, _P, _P, _P],

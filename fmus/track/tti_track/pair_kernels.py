@@ -64,13 +64,13 @@ static int missing(int64_t *miss, int64_t *n_miss, int s, int k, int64_t e)
 
 /* Both rails' free solutions of one model kind, the two rails in the two lanes (v2d, see
    band_solve_rows) of (n, 2) arrays: r = [M C] (S X_s) (+ f) as newmark_rhs computes each (w:
-   scratch (2n, 2)), then L L^T x = r as band_solve solves each column (band_solve_rows; c, rt,
-   inv: the lower band factor of dpbtrf by columns and by rows, the reciprocals of its
-   diagonal), x written out as u_a, u_b (n each). */
+   scratch (2n, 2)), then L L^T x = r as band_solve solves each column (band_solve_rows; c,
+   inv: the lower band factor of dpbtrf and the reciprocals of its diagonal), x written out as
+   u_a, u_b (n each). */
 void free_pair(int n, const int32_t *indptr, const int32_t *indices, const double *data,
                const double *S, const double *Xa, const double *Xb, const double *f, int kd,
-               const double *c, const double *rt, const double *inv, double *w_, double *r_,
-               double *x_, double *ua, double *ub)
+               const double *c, const double *inv, double *w_, double *r_, double *x_,
+               double *ua, double *ub)
 {
     v2d *w = (v2d *)w_, *r = (v2d *)r_, *x = (v2d *)x_;
     const double *a0 = Xa, *a1 = Xa + n, *a2 = Xa + 2 * (size_t)n;
@@ -88,7 +88,7 @@ void free_pair(int n, const int32_t *indptr, const int32_t *indices, const doubl
         r[i] = s;
         x[i] = s;
     }
-    band_solve_rows(n, kd, c, rt, inv, x_, 2);
+    band_solve_rows(n, kd, c, inv, x_, 2);
     for (int i = 0; i < n; i++) {
         ua[i] = x[i][0];
         ub[i] = x[i][1];
@@ -294,7 +294,7 @@ class Rail(ctypes.Structure):
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 LIB = tti_ckernels.load("tti_pair_kernels", SOURCE, {
-    "free_pair": [_I, _P, _P, _P, _P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P],
+    "free_pair": [_I, _P, _P, _P, _P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P],
     "pair_predict": [_P, _I, _I, _P, _P, _D, _D, _D, _P, _P, _P, _P],
     "pair_step": [_P, _I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P],
     "pair_response": [_P, _I, _I, _P, _P, _P, _P],

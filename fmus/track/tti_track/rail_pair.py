@@ -167,7 +167,7 @@ class RailPair:
                 if csr is not None and nms[0].dt == nms[1].dt:  # (and gamma, beta: `shared`)
                     buf = np.empty(10 * n)  # scratch (4n), rhs (n, 2), work (n, 2), u_a, u_b
                     p = ptr(buf)
-                    self.lib.free_pair(n, *csr, S, Xa, Xb, f, *fac.rows_args[1:], p,
+                    self.lib.free_pair(n, *csr, S, Xa, Xb, f, fac.kd, *fac._args[2:], p,
                                        p + 32 * n, p + 48 * n, p + 64 * n, p + 72 * n)
                     r = buf[4 * n:6 * n].reshape(n, 2)
                     a._keep_free(buf[8 * n:9 * n], r[:, 0])

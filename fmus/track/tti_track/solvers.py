@@ -34,16 +34,12 @@ class BandedCholesky:
             self._c = np.asfortranarray(c)
             self._inv = 1.0 / self._c[0]
             self._args = (self.n, kd, kernels.ptr(self._c), kernels.ptr(self._inv))
-            rt = self._rt = np.zeros((self.n, kd + 1))  # the factor by rows: rt[j, d] = L[j, j-d]
-            for d in range(1, kd + 1):
-                rt[d:, d] = self._c[d, :self.n - d]
-            self.rows_args = (self.n, kd, self._args[2], kernels.ptr(rt), self._args[3])
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._lib is not None:  # one call, any number of right-hand sides (~4x dtbsv pair)
             if b.ndim == 2 and b.shape[1] > 1:  # side by side (the same arithmetic per column)
                 x = np.array(b, dtype=float, order="C")
-                self._lib.band_solve_rows(*self.rows_args, kernels.ptr(x), x.shape[1])
+                self._lib.band_solve_rows(*self._args, kernels.ptr(x), x.shape[1])
                 return x
             x = np.array(b, dtype=float, order="F")
             self._lib.band_solve(*self._args, kernels.ptr(x), 1 if x.ndim == 1 else x.shape[1],

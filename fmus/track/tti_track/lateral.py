@@ -37,6 +37,12 @@ from .solvers import SOLVERS
 _POWERS = np.arange(4.0)
 
 
+class _Columns(OrderedDict):
+    """K_eff^-1 columns per rail element (LRU) of the factorization for step size `dt` [s]."""
+
+    dt = None
+
+
 class LateralRail(NewmarkState):
     """Lateral-torsional FE model of one rail: sparse M, C, K over the free DOFs and the state.
 
@@ -98,7 +104,7 @@ class LateralRail(NewmarkState):
         self._factor = None
         self._static_factor = None
         self._free = None
-        self._cols: OrderedDict = OrderedDict()
+        self._cols = _Columns()
         self._wcache: dict = {}
         self._tv = None  # (Newmark, T[1] contiguous, its address) for the kernels
 
@@ -260,7 +266,9 @@ class LateralRail(NewmarkState):
         self._nm = Newmark(self.gamma, self.beta, dt)
         self._factor = self._solver(self._nm.effective(self.K, self.C, self.M),
                                     compiled=self._compiled)
-        self._cols.clear()
+        if self._cols.dt != self._nm.dt:  # (equal rails share the cache: rail_pair.py)
+            self._cols.clear()
+            self._cols.dt = self._nm.dt
         return self._factor
 
     def check_step(self, dt: float) -> None:
@@ -292,11 +300,20 @@ class LateralRail(NewmarkState):
     def _free_solution(self, dt: float) -> dict:
         """u1 of the next step without loads (cached for the state and dt)."""
         fac = self._newmark(dt)
-        key = (self._gen, self._nm.dt)
-        if self._free is None or self._free["key"] != key:
+        if not self._free_fresh():
             r = self._free_rhs()
-            self._free = {"key": key, "u": fac.solve(r), "rhs": r}
+            self._keep_free(fac.solve(r), r)
         return self._free
+
+    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
+        """Keep u, the free solution of the next step (right-hand side r), for the step."""
+        self._free = {"key": (self._gen, self._nm.dt), "u": u, "rhs": r,
+                      "u_ptr": lateral_kernels.ptr(u) if self._lib is not None else None}
+
+    def _free_fresh(self) -> bool:
+        """True when the kept free solution is that of the next step from this state."""
+        nm, free = self._nm, self._free
+        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
 
     def _free_rhs(self) -> np.ndarray:
         """[M C] (S X): the next step's right-hand side without loads (one compiled pass where

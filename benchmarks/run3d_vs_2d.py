@@ -36,25 +36,13 @@ CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}  # the FMUs run in
 clock = CLOCKS["wall"]
 
 
-def _wrap(owner, attr: str, label: str) -> None:
+def _wrap(owner, attr: str, label: str, inside: set | None = None) -> None:
+    """Time owner.attr under `label`; with `inside`, only the calls made while that set is not
+    empty (the law's calls inside a solve, not those of the exchange)."""
     fn = getattr(owner, attr)
 
     def timed(*a, **k):
-        t0 = clock()
-        try:
-            return fn(*a, **k)
-        finally:
-            TOTAL[label] += clock() - t0
-
-    setattr(owner, attr, timed)
-
-
-def _wrap_inside(owner, attr: str, label: str, outer: set) -> None:
-    """Like _wrap, counting only the calls made while `outer` is not empty (inside a solve)."""
-    fn = getattr(owner, attr)
-
-    def timed(*a, **k):
-        if not outer:
+        if inside is not None and not inside:
             return fn(*a, **k)
         t0 = clock()
         try:
@@ -117,8 +105,9 @@ def instrument() -> None:
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
     # the law inside the solve: the compiled path's one C call (the whole Newton with the law
     # and its Jacobian), the numpy path's evaluations
-    _wrap_inside(contact3d.FlatContact, "solve", "  contact law evaluations", solving)
-    _wrap_inside(contact3d.WheelRailContact, "evaluate_numpy", "  contact law evaluations", solving)
+    _wrap(contact3d.FlatContact, "solve", "  contact law evaluations", solving)
+    _wrap(contact3d.WheelRailContact, "evaluate_numpy", "  contact law evaluations",
+          solving)
     _wrap(coupling3d.Interaction3D, "step_track", "track step")
     _wrap(coupling3d.Interaction3D, "exchange", "exchange evaluation")
     _wrap(coupling3d.Interaction3D, "irregularity", "  irregularity")

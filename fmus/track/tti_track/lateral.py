@@ -305,15 +305,8 @@ class LateralRail(NewmarkState):
             self._keep_free(fac.solve(r), r)
         return self._free
 
-    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
-        """Keep u, the free solution of the next step (right-hand side r), for the step."""
-        self._free = {"key": (self._gen, self._nm.dt), "u": u, "rhs": r,
-                      "u_ptr": lateral_kernels.ptr(u) if self._lib is not None else None}
-
-    def _free_fresh(self) -> bool:
-        """True when the kept free solution is that of the next step from this state."""
-        nm, free = self._nm, self._free
-        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
+    def _free_newmark(self):
+        return self._nm
 
     def _free_rhs(self) -> np.ndarray:
         """[M C] (S X): the next step's right-hand side without loads (one compiled pass where

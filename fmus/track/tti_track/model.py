@@ -722,15 +722,8 @@ class TrackModel(NewmarkState):
             C = self.influence(xs, dt) * (on[:, None] & on[None, :])
         return z_free, C
 
-    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
-        """Keep u, the free solution of the next step (right-hand side r), for the step."""
-        self._free = {"key": (self._gen, self._newmark_c.dt), "u": u, "rhs": r,
-                      "u_ptr": kernels.ptr(u) if self._lib is not None else None}
-
-    def _free_fresh(self) -> bool:
-        """True when the kept free solution is that of the next step from this state."""
-        nm, free = self._newmark_c, self._free
-        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
+    def _free_newmark(self):
+        return self._newmark_c
 
     def _superposable(self, dt: float) -> bool:
         """True when step(x, F, dt) would add the loads to the kept free solution with the

@@ -62,6 +62,22 @@ class NewmarkState:
         """The identity of the current state (changes with every step, solve or restore)."""
         return self._gen
 
+    # the free solution of the next step (no loads), kept for the step; a subclass names its
+    # current Newmark coefficients in `_free_newmark` and sets `_free = None`, `_lib` (None
+    # without the compiled kernels)
+    def _free_newmark(self):
+        raise NotImplementedError
+
+    def _keep_free(self, u: np.ndarray, r: np.ndarray) -> None:
+        """Keep u, the free solution of the next step (right-hand side r), for the step."""
+        self._free = {"key": (self._gen, self._free_newmark().dt), "u": u, "rhs": r,
+                      "u_ptr": u.ctypes.data if self._lib is not None else None}
+
+    def _free_fresh(self) -> bool:
+        """True when the kept free solution is that of the next step from this state."""
+        nm, free = self._free_newmark(), self._free
+        return nm is not None and free is not None and free["key"] == (self._gen, nm.dt)
+
 
 def state_array(state: dict, n_dof: int, prefix: str) -> np.ndarray:
     """[u; v; a] (3, n_dof) copied from a saved state; ParameterError `{prefix}{key}` for a

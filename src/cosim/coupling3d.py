@@ -108,8 +108,9 @@ class Interaction3D:
             step_track(t, dt), rail() -> Rails, predict_rail() -> Prediction | None and
             track_slave (save_state / restore_state).
         law: the force law (WheelRailContact).
-        irregularity: callable (x, s) -> (eta, lat), each (n, 2) per rail [m]; s = rolled
-            distance [m].
+        irregularity: callable (x, s) -> (eta, lat) [m], each (m, 2) per rail for m
+            positions x [m] and rolled distances s [m]; called with m = 3n (x, x + h, x − h
+            stacked), so entry i is wheelset i mod n (`irregularity` below).
         speed: V [m/s] (for the irregularity rates along the path).
         x0: wheelset positions at t = 0 [m].
     """

@@ -34,7 +34,7 @@ class Plan3D:
     n_steps: int
     end_time: float
     law: object            # contact3d.WheelRailContact
-    irregularity: object   # (x, s) -> (eta, lat), each (n, 2)
+    irregularity: object   # (x, s) -> (eta, lat) [m], each (m, 2), m = k·n (entry i: wheelset i mod n)
     wheel_radius: float
     monitor_names: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
@@ -85,7 +85,8 @@ def force_law(sc: Scenario, wheel_radius: float, problems: list[str]):
 
 
 def irregularity3d(sc: Scenario, n: int, run_range, wheel_radius, warnings, problems):
-    """(x, s) -> (eta, lat) per rail (n, 2) [m], from the [irregularity] table
+    """(x, s) -> (eta, lat) per rail (m, 2) [m] at m = k·n positions (entry i: wheelset
+    i mod n; `rails` below), from the [irregularity] table
     (`IrregularitySet3D`: a 2D term is the vertical profile of both rails, docs/irregularities.md)."""
     from .irregularity import irregularity_from_spec
 
@@ -154,7 +155,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     r0 = vehicle.get("wheel_radius")
     if r0 is None:  # a third-party vehicle without wheelset.radius: the built-in car's value
         r0 = 0.46
-        warnings.append("the vehicle FMU has no wheelset.radius: the contact table, the creepages "
+        warnings.append("the vehicle FMU has no wheel_radius: the contact table, the creepages "
                         "and wheel defects use r0 = 0.46 m (the built-in CRH3-type wheel)")
     lc, lt = vehicle.get("bogie_half_spacing"), vehicle.get("axle_half_spacing")
     wheelbase = 2 * (lc + lt) if lc is not None and lt is not None else train["car_spacing"]

@@ -413,8 +413,8 @@ class CompiledLaw:
     """
 
     def __init__(self, lib, rows: np.ndarray, rigid: np.ndarray, params: np.ndarray):
-        self._eval, self._newton, self._solve = (lib.contact3d_eval, lib.contact3d_newton,
-                                                 lib.contact3d_solve)
+        # (contact3d_newton is called inside contact3d_solve only: not bound here)
+        self._eval, self._solve = lib.contact3d_eval, lib.contact3d_solve
         self.rows, self.rigid, self.params = (np.ascontiguousarray(a, dtype=float)
                                               for a in (rows, rigid, params))
         self._table = tuple(tti_ckernels.ptr(a) for a in (self.rows, self.rigid, self.params))

@@ -16,7 +16,6 @@ the track's response, or the solve's forces reused: `coupling3d.ContactSolver.fo
 irregularity, recording and divergence check. Fastest of --repeat travels. The shared
 machine's load average is printed: other jobs make the absolute numbers drift, the ratio less;
 `--clock cpu` counts this thread's CPU time only (the FMUs run in it), steadier under load.
-benchmarks/step3d.py (the master-3D helper's) times whole runs including the set-up.
 """
 from __future__ import annotations
 
@@ -30,6 +29,8 @@ import cosim.master as master
 from cosim import coupling, execution
 from cosim.master import prepare, run_scenario
 
+import timers  # benchmarks/timers.py (this script's folder is on sys.path)
+
 TOTAL: dict = defaultdict(float)
 SNAPSHOTS: list = []  # (time, copy of TOTAL) at the start of each scheme step
 CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}  # the FMUs run in this thread
@@ -37,34 +38,7 @@ clock = CLOCKS["wall"]
 
 
 def _wrap(owner, attr: str, label: str, inside: set | None = None) -> None:
-    """Time owner.attr under `label`; with `inside`, only the calls made while that set is not
-    empty (the law's calls inside a solve, not those of the exchange)."""
-    fn = getattr(owner, attr)
-
-    def timed(*a, **k):
-        if inside is not None and not inside:
-            return fn(*a, **k)
-        t0 = clock()
-        try:
-            return fn(*a, **k)
-        finally:
-            TOTAL[label] += clock() - t0
-
-    setattr(owner, attr, timed)
-
-
-def _mark_inside(owner, attr: str, outer: set) -> None:
-    """Note in `outer` while a call of owner.attr runs."""
-    fn = getattr(owner, attr)
-
-    def marked(*a, **k):
-        outer.add(attr)
-        try:
-            return fn(*a, **k)
-        finally:
-            outer.discard(attr)
-
-    setattr(owner, attr, marked)
+    timers.wrap(owner, attr, label, TOTAL, inside=inside, clock=clock)
 
 
 def _mark(cls) -> None:
@@ -101,7 +75,7 @@ def instrument() -> None:
     _wrap(coupling3d.Interaction3D, "step_vehicles", "vehicle step")
     _wrap(system3d.System3D, "predict_rail", "track prediction")
     solving: set = set()
-    _mark_inside(coupling3d.ContactSolver, "solve", solving)
+    timers.mark_inside(coupling3d.ContactSolver, "solve", solving)
     _wrap(coupling3d.ContactSolver, "solve", "master contact solve")
     # the law inside the solve: the compiled path's one C call (the whole Newton with the law
     # and its Jacobian), the numpy path's evaluations

@@ -17,7 +17,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from collections import defaultdict
 
 import numpy as np
@@ -26,24 +25,14 @@ import cosim.master as master
 from cosim import coupling, execution, observer, ringing, slave
 from cosim.master import prepare, run_scenario
 
+import timers  # benchmarks/timers.py (this script's folder is on sys.path)
+
 TOTAL = defaultdict(float)
 CALLS = defaultdict(int)
 
 
 def wrap(owner, attr: str, label: str) -> None:
-    """Replace owner.attr (a function on a class or module) by a timed version."""
-    fn = getattr(owner, attr)
-    clock = time.perf_counter
-
-    def timed(*a, **k):
-        t0 = clock()
-        try:
-            return fn(*a, **k)
-        finally:
-            TOTAL[label] += clock() - t0
-            CALLS[label] += 1
-
-    setattr(owner, attr, timed)
+    timers.wrap(owner, attr, label, TOTAL, calls=CALLS)
 
 
 def wrap_fmus() -> None:

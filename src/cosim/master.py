@@ -593,8 +593,6 @@ def _ramped(eta, run_in: float):
 
 def _summary(plan, rec, scheme, static_loads, wall, static, error) -> dict:
     from .indices import START_SETTLING_TIME, evaluation_window, summarize
-    from .provenance import fmu_hashes, resolved_scenario
-    from .results import versions
 
     sc = plan.scenario
     time, rows = rec.table()
@@ -605,18 +603,29 @@ def _summary(plan, rec, scheme, static_loads, wall, static, error) -> dict:
     s = summarize(rec.names, time, rows, static_loads, mask, sc["output"]["filter_cutoff"])
     s["evaluation"] = window
     s["warnings"] = notes + s["warnings"]
-    steps = max(rec.count - 1, 0) * sc["simulation"]["record_every"]
-    s.update({"scheme": scheme.statistics(), "dt_s": sc["simulation"]["dt"], "steps": steps,
-              "end_time_s": float(time[-1]) if len(time) else 0.0, "wall_time_s": wall,
-              "real_time_factor": (float(time[-1]) / wall) if wall > 0 and len(time) else None,
-              "start": "static" if static else "run-in",
-              "completed": error is None, "error": str(error) if error else None,
-              "reason": None if error is None else getattr(error, "reason", "diverged" if
-                                                            isinstance(error, DivergenceError)
-                                                            else "failed"),
-              "scenario": sc.source, "versions": versions(),
-              "resolved_scenario": resolved_scenario(plan), "fmus": fmu_hashes(plan)})
+    s.update(run_facts(plan, rec, scheme, wall, static, error))
     return s
+
+
+def run_facts(plan, rec, scheme, wall: float, static: bool, error) -> dict:
+    """The summary's account of the run, 2D or 3D (summary3d): the scheme's statistics, steps,
+    times [s], the start, how it ended (completed, error, reason) and the provenance."""
+    from .provenance import fmu_hashes, resolved_scenario
+    from .results import versions
+
+    sc = plan.scenario
+    time = rec.table()[0]
+    steps = max(rec.count - 1, 0) * sc["simulation"]["record_every"]
+    return {"scheme": scheme.statistics(), "dt_s": sc["simulation"]["dt"], "steps": steps,
+            "end_time_s": float(time[-1]) if len(time) else 0.0, "wall_time_s": wall,
+            "real_time_factor": (float(time[-1]) / wall) if wall > 0 and len(time) else None,
+            "start": "static" if static else "run-in",
+            "completed": error is None, "error": str(error) if error else None,
+            "reason": None if error is None else getattr(error, "reason", "diverged" if
+                                                          isinstance(error, DivergenceError)
+                                                          else "failed"),
+            "scenario": sc.source, "versions": versions(),
+            "resolved_scenario": resolved_scenario(plan), "fmus": fmu_hashes(plan)}
 
 
 def _progress(n_steps: int, dt: float):

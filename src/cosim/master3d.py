@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CosimError, DivergenceError, ParameterError, RunStopped, ScenarioError
+from .errors import CosimError, ParameterError, RunStopped, ScenarioError
 from .scenario import Scenario
 
 
@@ -374,8 +374,3 @@ def _faded_lateral(irr, run_in: float):
         return eta, lat * np.clip(s / run_in, 0.0, 1.0)[:, None]
     return f
 
-
-def _reason(error) -> str | None:
-    if error is None:
-        return None
-    return getattr(error, "reason", "diverged" if isinstance(error, DivergenceError) else "failed")

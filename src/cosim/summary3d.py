@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import DivergenceError
 from .indices import START_SETTLING_TIME, evaluation_window, load_reduction, lowpass, summarize, wheel_indices
 
 
@@ -21,8 +20,7 @@ def _peak(names, col, sel, suffix):
 
 
 def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool, error) -> dict:
-    from .provenance import fmu_hashes, resolved_scenario
-    from .results import versions
+    from .master import run_facts
 
     sc = plan.scenario
     sim, out_cfg = sc["simulation"], sc["output"]
@@ -81,14 +79,5 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
                               (("max_force_N", max), ("min_force_N", min))})
     s["evaluation"] = window
     s["warnings"] = notes + s["warnings"]
-    steps = max(rec.count - 1, 0) * sim["record_every"]
-    s.update({"scheme": scheme.statistics(), "dt_s": sim["dt"], "steps": steps,
-              "end_time_s": float(time[-1]) if len(time) else 0.0, "wall_time_s": wall,
-              "real_time_factor": (float(time[-1]) / wall) if wall > 0 and len(time) else None,
-              "start": "static" if static else "run-in", "completed": error is None,
-              "error": str(error) if error else None,
-              "reason": None if error is None else getattr(error, "reason", "diverged" if isinstance(
-                  error, DivergenceError) else "failed"),
-              "scenario": sc.source, "versions": versions(),
-              "resolved_scenario": resolved_scenario(plan), "fmus": fmu_hashes(plan)})
+    s.update(run_facts(plan, rec, scheme, wall, static, error))
     return s

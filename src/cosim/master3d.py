@@ -147,7 +147,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     n0 = len(problems)
     vehicle = _probe_vehicle(sc, vfmu, names, problems)
     problems[n0:] = [_vehicle_key_hint(p) for p in problems[n0:]]
-    lateral = {f"lateral.{k}": v for k, v in track["lateral"].items()}
+    lateral = _lateral_values(sc)
     layout: dict = {}
     n0 = len(problems)
     _probe_track(_with_track_values(sc, lateral), tfmu, problems, warnings, layout)
@@ -255,6 +255,11 @@ def _has(fmu, name: str) -> bool:
     return any(v.name == name for v in fmu.model_description.modelVariables)
 
 
+def _lateral_values(sc) -> dict:
+    """The lateral track parameters (`track.lateral`) under their track3d FMU names."""
+    return {f"lateral.{k}": v for k, v in sc["track"]["lateral"].items()}
+
+
 class _with_track_values:
     """The scenario as `_probe_track` sees it, with the lateral parameters added."""
 
@@ -290,8 +295,7 @@ def instantiate3d(plan: Plan3D, stack: ExitStack):
         w = sc["train"]["wheels"]  # wheelsets per car
         cars.append(Car3D(f"car{c + 1}", slave, np.arange(w * c, w * (c + 1)), names))
     tslave = stack.enter_context(Slave(tfmu, "track"))
-    lateral = {f"lateral.{k}": v for k, v in sc["track"]["lateral"].items()}
-    _set(tslave, {**track_values(sc), **lateral}, "track.parameters")
+    _set(tslave, {**track_values(sc), **_lateral_values(sc)}, "track.parameters")
     return System3D(cars, Track3D(tslave, plan.n_wheelsets, plan.monitor_names))
 
 

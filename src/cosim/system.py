@@ -55,6 +55,16 @@ def _name_regex(pattern: str) -> re.Pattern:
     return re.compile("".join(out))
 
 
+def read_along(along: tuple, slave, port) -> np.ndarray:
+    """The values read along with the coupling's outputs, `along` = (slave version, values),
+    while the slave's outputs cannot have changed (the same version), else read again from
+    `port` (a slave without a version, e.g. a test double, is always read again)."""
+    version, values = along
+    if version is not None and version == getattr(slave, "version", None):
+        return values
+    return slave.get(port)
+
+
 @dataclass
 class Car:
     """One vehicle FMU instance and how its wheels map onto the train's wheel arrays."""
@@ -95,8 +105,7 @@ class Car:
 
     def body_values(self) -> np.ndarray:
         """The body outputs now (as read along with the kinematics, or read again)."""
-        version, values = self._along
-        return values if version == self.slave.version else self.slave.get(self.bodies)
+        return read_along(self._along, self.slave, self.bodies)
 
     @property
     def has_z_init(self) -> bool:
@@ -156,8 +165,7 @@ class Track:
 
     def monitor_values(self) -> np.ndarray:
         """The monitor outputs now (as read along with the rail, or read again)."""
-        version, values = self._along
-        return values if version == self.slave.version else self.slave.get(self.monitors)
+        return read_along(self._along, self.slave, self.monitors)
 
 
 @dataclass

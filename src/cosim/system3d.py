@@ -21,7 +21,7 @@ from .coupling3d import Prediction
 from .errors import FMUError
 from .slave import Port, Slave
 from .observer import Recorder
-from .system import NameMap, System
+from .system import NameMap, System, read_along
 
 POSE = ("x", "y", "z", "roll", "yaw", "vy", "vz", "vroll", "vyaw", "vpitch")  # wheelset outputs
 WRENCH = ("Fy", "Fz", "Mx", "My", "Mz")                                        # wheelset inputs
@@ -77,10 +77,7 @@ class Car3D:
 
     def body_values(self) -> np.ndarray:
         """The body outputs now (as read along with the pose, or read again)."""
-        version, values = self._along
-        if version is not None and version == getattr(self.slave, "version", None):
-            return values
-        return self.slave.get(self.bodies)
+        return read_along(self._along, self.slave, self.bodies)
 
     def _wheel_names(self, q: str) -> list[str]:
         return [self.names(f"wheel[{i}].{s}.{q}") for i in range(1, len(self.wheelsets) + 1)
@@ -160,10 +157,7 @@ class Track3D:
 
     def monitor_values(self) -> np.ndarray:
         """The monitor outputs now (as read along with the rail, or read again)."""
-        version, values = self._along
-        if version is not None and version == getattr(self.slave, "version", None):
-            return values
-        return self.slave.get(self.monitors)
+        return read_along(self._along, self.slave, self.monitors)
 
 
 @dataclass

@@ -298,8 +298,12 @@ CARBODY_POINTS = {"front": ".carbody.a_front", "centre": ".carbody.a", "rear": "
 
 
 def summarize(names: list[str], time: np.ndarray, rows: np.ndarray, static_loads: dict[str, float],
-              mask: np.ndarray | None = None, filter_cutoff: float | None = 20.0) -> dict:
+              mask: np.ndarray | None = None, filter_cutoff: float | None = 20.0,
+              forces: list[str] | None = None) -> dict:
     """Indices over the recorded rows (`mask` selects the rows that count, e.g. a window).
+
+    forces: the wheel-load channels [N] (default the 2D `car.wheel[i].F`; the 3D summary's
+    `car.wheel[i].left.Q` ...), each wheel's key its name without the last `.suffix`.
 
     Wheel-force indices are given raw and, with `filter_cutoff` [Hz], also from low-pass
     filtered forces: raw peaks include the P2 resonance (~50 Hz on slab track) that safety
@@ -310,14 +314,15 @@ def summarize(names: list[str], time: np.ndarray, rows: np.ndarray, static_loads
     sel = rows[mask] if mask.any() else rows[:0]
     col = {n: i for i, n in enumerate(names)}
     dt = float(time[1] - time[0]) if len(time) > 1 else None
-    forces = [n for n in names if ".wheel[" in n and n.endswith("].F")]
+    if forces is None:
+        forces = [n for n in names if ".wheel[" in n and n.endswith("].F")]
     filtered = {}  # force channel -> low-pass filtered samples (the whole record, then masked)
     if filter_cutoff and dt and forces:
         low = lowpass(np.nan_to_num(rows[:, [col[n] for n in forces]]), dt, filter_cutoff)
         filtered = {n: low[mask, k] for k, n in enumerate(forces)}
     wheels = {}
     for name in forces:
-        key = name[: -len(".F")]
+        key = name.rsplit(".", 1)[0]
         f = sel[:, col[name]]
         if not len(f):
             continue

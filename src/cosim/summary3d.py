@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .indices import START_SETTLING_TIME, evaluation_window, load_reduction, lowpass, summarize, wheel_indices
+from .indices import START_SETTLING_TIME, evaluation_window, summarize
 
 
 def _peak(names, col, sel, suffix):
@@ -30,26 +30,15 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
     settle = START_SETTLING_TIME * sc["train"]["speed"] if static else sim["run_in"]
     mask, window, notes = evaluation_window(rows[:, col["car1.wheelset[1].x"]], plan.x_start,
                                             settle, out_cfg["evaluate"])
-    s = summarize(names, time, rows, {}, mask, out_cfg["filter_cutoff"])  # carbody, monitors
-    sel, t = rows[mask], time[mask]
-    dt = float(time[1] - time[0]) if len(time) > 1 else None
-    wheels, wheelsets = {}, {}
-    for name in names:
-        if not name.endswith(".Q") or len(sel) == 0:
-            continue
-        key = name[:-2]
-        Q = sel[:, col[name]]
-        P = static_loads.get(key, float(np.mean(Q)))
-        w = {**wheel_indices(Q, P, t),
-             "static_load_from": "F_static" if key in static_loads else "mean force",
-             "max_lateral_force_N": float(np.max(np.abs(sel[:, col[key + ".Y"]]))),
-             "max_derailment_coefficient": float(np.max(sel[:, col[key + ".YQ"]]))}
-        if dt and out_cfg["filter_cutoff"]:
-            g = lowpass(np.nan_to_num(rows[:, col[name]]), dt, out_cfg["filter_cutoff"])[mask]
-            w["filtered"] = {"cutoff_Hz": out_cfg["filter_cutoff"], "max_force_N": float(np.max(g)),
-                             "min_force_N": float(np.min(g)),
-                             "max_load_reduction_rate": load_reduction(P, g)}
-        wheels[key] = w
+    # the wheel loads Q as the 2D wheel forces F (indices raw and filtered), and the carbody,
+    # monitors
+    s = summarize(names, time, rows, static_loads, mask, out_cfg["filter_cutoff"],
+                  forces=[n for n in names if ".wheel[" in n and n.endswith(".Q")])
+    sel = rows[mask]
+    wheels, wheelsets = s["wheels"], {}
+    for key, w in wheels.items():
+        w.update({"max_lateral_force_N": float(np.max(np.abs(sel[:, col[key + ".Y"]]))),
+                  "max_derailment_coefficient": float(np.max(sel[:, col[key + ".YQ"]]))})
     for name in names:
         if name.endswith(".H") and len(sel):
             key = name[:-2]
@@ -61,9 +50,6 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
     values = list(wheels.values())
     s.update({
         "model": "3d",
-        "max_force_N": max((w["max_force_N"] for w in values), default=None),
-        "min_force_N": min((w["min_force_N"] for w in values), default=None),
-        "max_load_reduction_rate": max((w["max_load_reduction_rate"] or 0 for w in values), default=None),
         "max_lateral_force_N": max((w["max_lateral_force_N"] for w in values), default=None),
         "max_derailment_coefficient": max((w["max_derailment_coefficient"] for w in values), default=None),
         "max_wheelset_lateral_force_N": max((w["max_lateral_force_H_N"] for w in wheelsets.values()),
@@ -74,9 +60,6 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
         "max_rail_roll_rad": _peak(names, col, sel, ".rail.roll"),
         "max_gauge_widening_m": max((w["max_gauge_widening_m"] for w in wheelsets.values()), default=None),
     })
-    if "filtered" in s and values:
-        s["filtered"].update({k: f(w["filtered"][k] for w in values) for k, f in
-                              (("max_force_N", max), ("min_force_N", min))})
     s["evaluation"] = window
     s["warnings"] = notes + s["warnings"]
     s.update(run_facts(plan, rec, scheme, wall, static, error))

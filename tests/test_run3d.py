@@ -286,3 +286,18 @@ def test_flange_climb_stops_the_run_and_keeps_the_results(tmp_path):
     assert s["completed"] is False and s["error"] == text
     rows = (tmp_path / "timeseries.csv").read_text().splitlines()
     assert len(rows) > 10  # what ran up to the stop is written
+
+
+@pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+def test_a_lateral_parameter_given_twice_is_checked_as_it_is_run():
+    """track.lateral."rail.I" wins over track.parameters."lateral.rail.I" in the plan's probe as
+    in the run (the probe used to check the other one): the bad value is not used, so not
+    refused, and the warning names both keys and the value used."""
+    from cosim.master import prepare
+
+    plan = prepare(None, {"simulation": {"model": "3d", "distance": 1.0},
+                          "track": {"parameters": {"lateral.rail.I": -1.0},
+                                    "lateral": {"rail.I": 5e-6}}})
+    assert [w for w in plan.warnings if "both given" in w] == [
+        'track.parameters."lateral.rail.I" and track.lateral."rail.I" both given: '
+        "track.lateral's 5e-06 is used"]

@@ -148,6 +148,9 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     vehicle = _probe_vehicle(sc, vfmu, names, problems)
     problems[n0:] = [_vehicle_key_hint(p) for p in problems[n0:]]
     lateral = _lateral_values(sc)
+    for name in sorted(set(lateral) & set(track["parameters"])):
+        warnings.append(f"track.parameters.\"{name}\" and track.lateral.\"{name[8:]}\" both given: "
+                        f"track.lateral's {lateral[name]!r} is used")
     layout: dict = {}
     n0 = len(problems)
     _probe_track(_with_track_values(sc, lateral), tfmu, problems, warnings, layout)
@@ -272,7 +275,8 @@ class _with_track_values:
     def __getitem__(self, key):
         if key == "track":
             t = dict(self._sc["track"])
-            t["parameters"] = {**self._lateral, **t["parameters"]}
+            # track.lateral over track.parameters, as instantiate3d sets them
+            t["parameters"] = {**t["parameters"], **self._lateral}
             t["window"] = None  # 2D only: refused by the scenario check, not probed again
             return t
         return self._sc[key]

@@ -39,16 +39,14 @@ def irr(x, s):
 def _run(system, law, n_steps, observers=()):
     io = Interaction3D(system, law, irr, V, np.zeros(4))
     now = initialize3d(io, static=True)
-    for obs in observers:
-        obs.observe(0, 0.0, now)
-    Q = [now.forces.Q.copy()]
+    Q = []
 
-    class Keep:
+    class Keep:  # (run_loop observes the start itself: n_steps + 1 points)
         def observe(self, n, t, ex, iterations=1):
             Q.append(ex.forces.Q.copy())
     run_loop(io, make_scheme3d("exact"), now, DT, n_steps, [Keep(), *observers], Limits(),
              check=check_state3d)
-    return np.asarray(Q[1:]) if observers else np.asarray(Q)
+    return np.asarray(Q)
 
 
 def _system3d():

@@ -91,6 +91,14 @@ def load(name: str, source: str, signatures: dict) -> ctypes.CDLL | None:
     return lib
 
 
+_from_buffer, _addressof = ctypes.c_char.from_buffer, ctypes.addressof
+
+
 def ptr(a) -> int:
-    """Address of a numpy array's data (for a ctypes c_void_p argument)."""
-    return a.ctypes.data
+    """Address of a numpy array's data (for a ctypes c_void_p argument): through the buffer
+    protocol for a writable C-contiguous array (0.6 us against 1.9 us for a.ctypes.data, which
+    builds an object; a track step passes some sixty addresses), else a.ctypes.data."""
+    try:
+        return _addressof(_from_buffer(a))
+    except (TypeError, ValueError, BufferError):  # read-only, non-contiguous or empty
+        return a.ctypes.data

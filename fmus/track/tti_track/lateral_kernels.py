@@ -206,14 +206,4 @@ LIB = tti_ckernels.load("tti_lateral_kernels", SOURCE, {
                        _D, _D, _P, ctypes.c_int64, _P, ctypes.c_int64],
     "lat_superpose_step": [_I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P],
 })
-_from_buffer, _addressof = ctypes.c_char.from_buffer, ctypes.addressof
-
-
-def ptr(a) -> int:
-    """Address of a numpy array's data, as tti_ckernels.ptr: through the buffer protocol for a
-    writable contiguous array (0.6 us against 1.9 us for a.ctypes.data, which builds an object;
-    a step passes some sixty addresses), else a.ctypes.data."""
-    try:
-        return _addressof(_from_buffer(a))
-    except (TypeError, ValueError, BufferError):  # read-only, non-contiguous or empty
-        return a.ctypes.data
+ptr = tti_ckernels.ptr

@@ -299,4 +299,4 @@ LIB = tti_ckernels.load("tti_pair_kernels", SOURCE, {
     "pair_step": [_P, _I, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P],
     "pair_response": [_P, _I, _I, _P, _P, _P, _P],
 })
-ptr = lateral_kernels.ptr
+ptr = tti_ckernels.ptr

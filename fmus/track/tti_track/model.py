@@ -407,17 +407,6 @@ class TrackModel(NewmarkState):
             z = z - (ws.N[:m] * ref[ws.dofs[:m]]).sum(1)
         return z, v
 
-    def _x_ptr(self) -> int:
-        """Address of the state X (3, n) in C order, taken once per state (numpy's ctypes
-        address costs ~2 us, as much as a kernel call): the reference held keeps it valid."""
-        X = self._X
-        held = self.__dict__.get("_xp")
-        if held is None or held[0] is not X:
-            if not X.flags.c_contiguous:
-                X = self._X = np.ascontiguousarray(X)
-            held = self._xp = (X, kernels.ptr(X))
-        return held[1]
-
     def _pinned_offset(self, x) -> np.ndarray:
         """Contribution of the settled pinned rail ends to the rail z at x (Hermite weights of
         the constrained DOFs)."""

@@ -18,6 +18,7 @@ import uuid
 
 import numpy as np
 
+import tti_ckernels
 from tti_errors import ParameterError
 
 # Identities of track states: a new one for every state a step or a static solve produces,
@@ -61,6 +62,17 @@ class NewmarkState:
     def state_id(self):
         """The identity of the current state (changes with every step, solve or restore)."""
         return self._gen
+
+    def _x_ptr(self) -> int:
+        """Address of the state X (3, n) in C order, taken once per state (numpy's ctypes
+        address costs ~2 us, as much as a kernel call): the reference held keeps it valid."""
+        X = self._X
+        held = self.__dict__.get("_xp")
+        if held is None or held[0] is not X:
+            if not X.flags.c_contiguous:
+                X = self._X = np.ascontiguousarray(X)
+            held = self._xp = (X, tti_ckernels.ptr(X))
+        return held[1]
 
     # the free solution of the next step (no loads), kept for the step; a subclass names its
     # current Newmark coefficients in `_free_newmark` and sets `_free = None`, `_lib` (None

@@ -60,12 +60,6 @@ class _Columns:
         self.col[e], self.lo[e], self.hi[e] = addr, lo, hi
 
 
-def _contiguous_state(model) -> np.ndarray:
-    if not model._X.flags.c_contiguous:
-        model._X = np.ascontiguousarray(model._X)
-    return model._X
-
-
 def _same_matrices(a, b) -> bool:
     return all((p != q).nnz == 0 and p.shape == q.shape for p, q in
                ((a.K, b.K), (a.C, b.C), (a.M, b.M)))
@@ -127,7 +121,6 @@ class RailPair:
         self._tv = [None] * len(rails)   # (and their row T[1], contiguous)
         self._one_factor = {}            # (kind, factors) -> the rails' factors are equal
         self._scratch_m = -1
-        self._lx = {}                    # id(lateral model) -> (its state, the address)
 
     # ------------------------------------------------------------------ shared parts
     def _usable(self) -> bool:
@@ -162,7 +155,7 @@ class RailPair:
                     csr, S, f, Xa, Xb = a._mc_args, a._S_ptr, a._f_ptr, a._x_ptr(), b._x_ptr()
                 else:
                     csr, S, f = a._mc, ptr(a._nm.S), None
-                    Xa, Xb = self._lateral_x(a), self._lateral_x(b)
+                    Xa, Xb = a._x_ptr(), b._x_ptr()
                 nms = [m._newmark_c if kind == 0 else m._nm for m in stale]
                 if csr is not None and nms[0].dt == nms[1].dt:  # (and gamma, beta: `shared`)
                     buf = np.empty(10 * n)  # scratch (4n), rhs (n, 2), work (n, 2), u_a, u_b
@@ -184,20 +177,12 @@ class RailPair:
             st, v, lat = self.structs[s], r.vertical, r.lateral
             st.v.X, st.v.u_free = v._x_ptr(), v._free["u_ptr"]
             st.v.T, st.v.G = v._nm_ptrs
-            st.l.X, st.l.u_free = self._lateral_x(lat), lat._free["u_ptr"]
+            st.l.X, st.l.u_free = lat._x_ptr(), lat._free["u_ptr"]
             nm = lat._nm
             if self._nm[s] is not nm:
                 Tv = self._tv[s] = np.ascontiguousarray(nm.T[1])
                 st.l.T, st.l.G, st.Tv, st.gv = ptr(nm.T), ptr(nm.G), ptr(Tv), float(nm.G[1])
                 self._nm[s] = nm
-
-    def _lateral_x(self, lat) -> int:
-        """Address of a lateral model's state (C order), taken once per state."""
-        held = self._lx.get(id(lat))
-        if held is None or held[0] is not lat._X:
-            X = _contiguous_state(lat)
-            held = self._lx[id(lat)] = (X, pair_kernels.ptr(X))
-        return held[1]
 
     def _scratch(self, m: int) -> None:
         if self._scratch_m < m:  # (grown only: the prediction reads fewer slots than a step)
@@ -285,7 +270,7 @@ class RailPair:
         ptr = pair_kernels.ptr
         for s, r in enumerate(self.rails):
             st = self.structs[s]
-            st.v.X, st.l.X = r.vertical._x_ptr(), self._lateral_x(r.lateral)
+            st.v.X, st.l.X = r.vertical._x_ptr(), r.lateral._x_ptr()
         x, e = np.ascontiguousarray(x), np.ascontiguousarray(e)
         nr, m = x.shape
         out = np.empty((6, nr, m))

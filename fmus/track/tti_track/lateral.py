@@ -327,8 +327,7 @@ class LateralRail(NewmarkState):
         el, dofs, w = self.point_loads(x, e, F, Fy) if loads is None else loads
         fac = self._newmark(dt)
         nm, free = self._nm, self._free
-        predicted = (free is not None and free["key"] == (self._gen, nm.dt)
-                     and all(int(j) in self._cols for j in el))
+        predicted = self._free_fresh() and all(int(j) in self._cols for j in el)
         if predicted and self._lib is not None:  # superposition and update in one pass
             cols = [self._cols[int(j)] for j in el]
             nl = len(cols)

@@ -576,7 +576,7 @@ class TrackModel(NewmarkState):
             r = last["rhs"]
         else:
             free = self._free
-            predicted = not repeat and free is not None and free["key"] == (self._gen, nm.dt)
+            predicted = not repeat and self._free_fresh()
             if repeat or predicted:  # superpose the (change of the) loads on a known solution
                 if repeat:
                     xl, dF = self._loaded(x[changed], F[changed] - last["F"][changed])
@@ -687,8 +687,7 @@ class TrackModel(NewmarkState):
         x = np.asarray(x, dtype=float).ravel()
         # the free solution depends on the state and dt only, not on where the loads will be:
         # a prediction at any subset of the contact points shares it with the step
-        key = (self._gen, self._newmark_c.dt)
-        if self._free is None or self._free["key"] != key:
+        if not self._free_fresh():
             self._keep_free(fac.solve(r := self._free_rhs()), r)
         if self._lib is not None:
             z_free, C = self._predict_compiled(x, self._free["u"], self._free["u_ptr"])

@@ -321,11 +321,8 @@ class TrackModel(NewmarkState):
         """Element (m,), free DOFs (m, 4) and Hermite weights (m, 4) of rail points x (zero weight
         on pinned DOFs); clipped onto the track unless `checked`, as _locate."""
         if self._lib is not None:
-            ws = self._scratch(np.size(x))
             m = np.size(x)
-            ws.x[:m] = np.ravel(x)
-            self._lib.hermite(m, ws.px, 0 if checked else 1, self.length, self.n_el,
-                              *self._mesh_p, ws.pe, ws.pdofs, ws.pN)
+            ws = self._hermite_scratch(np.ravel(x), 0 if checked else 1)
             return ws.e[:m].copy(), ws.dofs[:m].copy(), ws.N[:m].copy()
         e, xi = self._locate(x, checked)
         N = np.einsum("mi,mij->mj", np.vander(xi, 4, increasing=True), self._shape_c[e])
@@ -337,6 +334,17 @@ class TrackModel(NewmarkState):
         ws = self.__dict__.get("_ws")
         if ws is None or ws.m < m:
             ws = self._ws = kernels.Scratch(max(m, 8))
+        return ws
+
+    def _hermite_scratch(self, x, clip: int) -> kernels.Scratch:
+        """The scratch with the hermite kernel's elements, DOFs and weights of points x (1-D)
+        in its first x.size rows; clip as the kernel's (0 checked, 1 clipped, 2 zero off the
+        track)."""
+        m = x.size
+        ws = self._scratch(m)
+        ws.x[:m] = x
+        self._lib.hermite(m, ws.px, clip, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
+                          ws.pN)
         return ws
 
     def _loaded(self, x, F):
@@ -387,10 +395,7 @@ class TrackModel(NewmarkState):
         """rail_response with the kernels: weights once, z and v in one call each."""
         x = np.ascontiguousarray(x, dtype=float).ravel()
         m = x.size
-        ws = self._scratch(m)
-        ws.x[:m] = x
-        self._lib.hermite(m, ws.px, 1, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
+        ws = self._hermite_scratch(x, 1)
         for j in range(m):
             ws.Z[j] = None  # no compliance wanted
         out = []
@@ -635,10 +640,7 @@ class TrackModel(NewmarkState):
     def _superpose_compiled(self, xl, dF, u0, X):
         """u* = u0 + K_eff^-1 (loads dF at xl) and the Newmark update X1 of it (kernels.py)."""
         m = xl.size
-        ws = self._scratch(m)
-        ws.x[:m] = xl
-        self._lib.hermite(m, ws.px, 0, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
+        ws = self._hermite_scratch(xl, 0)
         for j, e in enumerate(ws.e[:m].tolist()):
             ws.Z[j], ws.lo[j], ws.hi[j] = self._element_inverse_ptr(e)
         ws.f[:m] = dF
@@ -655,10 +657,7 @@ class TrackModel(NewmarkState):
     def _predict_compiled(self, x, u, u_ptr=None):
         """z_free at points x (off the track: the pinned end's value) and their compliance."""
         m = x.size
-        ws = self._scratch(m)
-        ws.x[:m] = x
-        self._lib.hermite(m, ws.px, 2, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
+        ws = self._hermite_scratch(x, 2)
         for j, e in enumerate(ws.e[:m].tolist()):  # e = -1: no weight, no column
             ws.Z[j] = self._element_inverse_ptr(e)[0] if e >= 0 else None
         self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.Z,

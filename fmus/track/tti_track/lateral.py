@@ -401,11 +401,17 @@ class LateralRail(NewmarkState):
         W = np.ascontiguousarray(W)
         dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         nm, ptr = self._nm, lateral_kernels.ptr
+        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), ptr(self._X), self._tv_ptr(),
+                 float(nm.G[1]), Z), (W, dofs))
+
+    def _tv_ptr(self) -> int:
+        """Address of row v of the current Newmark update T (contiguous), made once per step
+        size: the kernels' v1 = Tv . X + gv u1."""
+        nm = self._nm
         if self._tv is None or self._tv[0] is not nm:
             Tv = np.ascontiguousarray(nm.T[1])
-            self._tv = (nm, Tv, ptr(Tv))
-        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), ptr(self._X), self._tv[2],
-                 float(nm.G[1]), Z), (W, dofs))
+            self._tv = (nm, Tv, lateral_kernels.ptr(Tv))
+        return self._tv[2]
 
     def predict_kernel_args(self, x, dt: float):
         """For lateral_kernels.rail3d_predict: the lat_predict arguments at rail points x [m]

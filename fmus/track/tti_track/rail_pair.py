@@ -118,7 +118,6 @@ class RailPair:
             self._keep.append(v_el)
             st.v_el = pair_kernels.ptr(v_el)
         self._nm = [None] * len(rails)   # the lateral Newmark coefficients the structs hold
-        self._tv = [None] * len(rails)   # (and their row T[1], contiguous)
         self._one_factor = {}            # (kind, factors) -> the rails' factors are equal
         self._scratch_m = -1
 
@@ -180,8 +179,7 @@ class RailPair:
             st.l.X, st.l.u_free = lat._x_ptr(), lat._free["u_ptr"]
             nm = lat._nm
             if self._nm[s] is not nm:
-                Tv = self._tv[s] = np.ascontiguousarray(nm.T[1])
-                st.l.T, st.l.G, st.Tv, st.gv = ptr(nm.T), ptr(nm.G), ptr(Tv), float(nm.G[1])
+                st.l.T, st.l.G, st.Tv, st.gv = ptr(nm.T), ptr(nm.G), lat._tv_ptr(), float(nm.G[1])
                 self._nm[s] = nm
 
     def _scratch(self, m: int) -> None:

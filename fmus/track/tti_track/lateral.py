@@ -315,7 +315,7 @@ class LateralRail(NewmarkState):
         if self._mc is None:
             return self._MC @ (nm.S @ self._X).ravel()
         r = np.empty(self.n_dof)
-        kernels.LIB.newmark_rhs(self.n_dof, *self._mc, kernels.ptr(nm.S), kernels.ptr(self._X),
+        kernels.LIB.newmark_rhs(self.n_dof, *self._mc, kernels.ptr(nm.S), self._x_ptr(),
                                 None, kernels.ptr(self._mc_w), kernels.ptr(r))
         return r
 
@@ -338,7 +338,7 @@ class LateralRail(NewmarkState):
             u1, X1 = np.empty(self.n_dof), np.empty((3, self.n_dof))
             ptr = lateral_kernels.ptr
             self._lib.lat_superpose_step(self.n_dof, nl, Z, ptr(lo), ptr(hi), ptr(wc),
-                                         ptr(free["u"]), ptr(self._X), ptr(nm.T), ptr(nm.G),
+                                         ptr(free["u"]), self._x_ptr(), ptr(nm.T), ptr(nm.G),
                                          ptr(u1), ptr(X1))
         else:
             if predicted:
@@ -401,7 +401,7 @@ class LateralRail(NewmarkState):
         W = np.ascontiguousarray(W)
         dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         nm, ptr = self._nm, lateral_kernels.ptr
-        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), ptr(self._X), self._tv_ptr(),
+        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), self._x_ptr(), self._tv_ptr(),
                  float(nm.G[1]), Z), (W, dofs))
 
     def _tv_ptr(self) -> int:

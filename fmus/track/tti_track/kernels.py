@@ -295,6 +295,7 @@ class Scratch:
         self.e, self.dofs = np.empty(m, np.int64), np.empty((m, 4), np.int64)
         self.C = np.empty(m * m)
         self.Z = (ctypes.c_void_p * m)()  # addresses of K_eff^-1 columns
+        self.no_Z = (ctypes.c_void_p * m)()  # all NULL: no compliance wanted
         self.lo, self.hi = np.empty(m, np.int64), np.empty(m, np.int64)  # their rows that matter
         for name in ("x", "N", "z", "f", "e", "dofs", "C", "lo", "hi"):
             setattr(self, "p" + name, ptr(getattr(self, name)))

@@ -396,12 +396,10 @@ class TrackModel(NewmarkState):
         x = np.ascontiguousarray(x, dtype=float).ravel()
         m = x.size
         ws = self._hermite_scratch(x, 1)
-        for j in range(m):
-            ws.Z[j] = None  # no compliance wanted
         out = []
         xp = self._x_ptr() if X is self._X else kernels.ptr(np.ascontiguousarray(X))
         for row in (0, 1):  # rows u and v of the C-ordered state (3, n)
-            self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.Z,
+            self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.no_Z,
                                        xp + 8 * row * self.n_dof, ws.pz, ws.pC)
             out.append(ws.z[:m].copy())
         z, v = out

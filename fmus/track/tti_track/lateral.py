@@ -315,7 +315,7 @@ class LateralRail(NewmarkState):
         if self._mc is None:
             return self._MC @ (nm.S @ self._X).ravel()
         r = np.empty(self.n_dof)
-        kernels.LIB.newmark_rhs(self.n_dof, *self._mc, kernels.ptr(nm.S), kernels.ptr(self._X),
+        kernels.LIB.newmark_rhs(self.n_dof, *self._mc, kernels.ptr(nm.S), self._x_ptr(),
                                 None, kernels.ptr(self._mc_w), kernels.ptr(r))
         return r
 
@@ -327,8 +327,7 @@ class LateralRail(NewmarkState):
         el, dofs, w = self.point_loads(x, e, F, Fy) if loads is None else loads
         fac = self._newmark(dt)
         nm, free = self._nm, self._free
-        predicted = (free is not None and free["key"] == (self._gen, nm.dt)
-                     and all(int(j) in self._cols for j in el))
+        predicted = self._free_fresh() and all(int(j) in self._cols for j in el)
         if predicted and self._lib is not None:  # superposition and update in one pass
             cols = [self._cols[int(j)] for j in el]
             nl = len(cols)
@@ -339,7 +338,7 @@ class LateralRail(NewmarkState):
             u1, X1 = np.empty(self.n_dof), np.empty((3, self.n_dof))
             ptr = lateral_kernels.ptr
             self._lib.lat_superpose_step(self.n_dof, nl, Z, ptr(lo), ptr(hi), ptr(wc),
-                                         ptr(free["u"]), ptr(self._X), ptr(nm.T), ptr(nm.G),
+                                         ptr(free["u"]), self._x_ptr(), ptr(nm.T), ptr(nm.G),
                                          ptr(u1), ptr(X1))
         else:
             if predicted:
@@ -402,11 +401,17 @@ class LateralRail(NewmarkState):
         W = np.ascontiguousarray(W)
         dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         nm, ptr = self._nm, lateral_kernels.ptr
+        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), self._x_ptr(), self._tv_ptr(),
+                 float(nm.G[1]), Z), (W, dofs))
+
+    def _tv_ptr(self) -> int:
+        """Address of row v of the current Newmark update T (contiguous), made once per step
+        size: the kernels' v1 = Tv . X + gv u1."""
+        nm = self._nm
         if self._tv is None or self._tv[0] is not nm:
             Tv = np.ascontiguousarray(nm.T[1])
-            self._tv = (nm, Tv, ptr(Tv))
-        return ((m, self.n_dof, ptr(W), ptr(dofs), ptr(u1), ptr(self._X), self._tv[2],
-                 float(nm.G[1]), Z), (W, dofs))
+            self._tv = (nm, Tv, lateral_kernels.ptr(Tv))
+        return self._tv[2]
 
     def predict_kernel_args(self, x, dt: float):
         """For lateral_kernels.rail3d_predict: the lat_predict arguments at rail points x [m]

@@ -321,11 +321,8 @@ class TrackModel(NewmarkState):
         """Element (m,), free DOFs (m, 4) and Hermite weights (m, 4) of rail points x (zero weight
         on pinned DOFs); clipped onto the track unless `checked`, as _locate."""
         if self._lib is not None:
-            ws = self._scratch(np.size(x))
             m = np.size(x)
-            ws.x[:m] = np.ravel(x)
-            self._lib.hermite(m, ws.px, 0 if checked else 1, self.length, self.n_el,
-                              *self._mesh_p, ws.pe, ws.pdofs, ws.pN)
+            ws = self._hermite_scratch(np.ravel(x), 0 if checked else 1)
             return ws.e[:m].copy(), ws.dofs[:m].copy(), ws.N[:m].copy()
         e, xi = self._locate(x, checked)
         N = np.einsum("mi,mij->mj", np.vander(xi, 4, increasing=True), self._shape_c[e])
@@ -337,6 +334,17 @@ class TrackModel(NewmarkState):
         ws = self.__dict__.get("_ws")
         if ws is None or ws.m < m:
             ws = self._ws = kernels.Scratch(max(m, 8))
+        return ws
+
+    def _hermite_scratch(self, x, clip: int) -> kernels.Scratch:
+        """The scratch with the hermite kernel's elements, DOFs and weights of points x (1-D)
+        in its first x.size rows; clip as the kernel's (0 checked, 1 clipped, 2 zero off the
+        track)."""
+        m = x.size
+        ws = self._scratch(m)
+        ws.x[:m] = x
+        self._lib.hermite(m, ws.px, clip, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
+                          ws.pN)
         return ws
 
     def _loaded(self, x, F):
@@ -387,16 +395,11 @@ class TrackModel(NewmarkState):
         """rail_response with the kernels: weights once, z and v in one call each."""
         x = np.ascontiguousarray(x, dtype=float).ravel()
         m = x.size
-        ws = self._scratch(m)
-        ws.x[:m] = x
-        self._lib.hermite(m, ws.px, 1, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
-        for j in range(m):
-            ws.Z[j] = None  # no compliance wanted
+        ws = self._hermite_scratch(x, 1)
         out = []
         xp = self._x_ptr() if X is self._X else kernels.ptr(np.ascontiguousarray(X))
         for row in (0, 1):  # rows u and v of the C-ordered state (3, n)
-            self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.Z,
+            self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.no_Z,
                                        xp + 8 * row * self.n_dof, ws.pz, ws.pC)
             out.append(ws.z[:m].copy())
         z, v = out
@@ -406,17 +409,6 @@ class TrackModel(NewmarkState):
         if ref is not None:
             z = z - (ws.N[:m] * ref[ws.dofs[:m]]).sum(1)
         return z, v
-
-    def _x_ptr(self) -> int:
-        """Address of the state X (3, n) in C order, taken once per state (numpy's ctypes
-        address costs ~2 us, as much as a kernel call): the reference held keeps it valid."""
-        X = self._X
-        held = self.__dict__.get("_xp")
-        if held is None or held[0] is not X:
-            if not X.flags.c_contiguous:
-                X = self._X = np.ascontiguousarray(X)
-            held = self._xp = (X, kernels.ptr(X))
-        return held[1]
 
     def _pinned_offset(self, x) -> np.ndarray:
         """Contribution of the settled pinned rail ends to the rail z at x (Hermite weights of
@@ -587,7 +579,7 @@ class TrackModel(NewmarkState):
             r = last["rhs"]
         else:
             free = self._free
-            predicted = not repeat and free is not None and free["key"] == (self._gen, nm.dt)
+            predicted = not repeat and self._free_fresh()
             if repeat or predicted:  # superpose the (change of the) loads on a known solution
                 if repeat:
                     xl, dF = self._loaded(x[changed], F[changed] - last["F"][changed])
@@ -646,10 +638,7 @@ class TrackModel(NewmarkState):
     def _superpose_compiled(self, xl, dF, u0, X):
         """u* = u0 + K_eff^-1 (loads dF at xl) and the Newmark update X1 of it (kernels.py)."""
         m = xl.size
-        ws = self._scratch(m)
-        ws.x[:m] = xl
-        self._lib.hermite(m, ws.px, 0, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
+        ws = self._hermite_scratch(xl, 0)
         for j, e in enumerate(ws.e[:m].tolist()):
             ws.Z[j], ws.lo[j], ws.hi[j] = self._element_inverse_ptr(e)
         ws.f[:m] = dF
@@ -666,10 +655,7 @@ class TrackModel(NewmarkState):
     def _predict_compiled(self, x, u, u_ptr=None):
         """z_free at points x (off the track: the pinned end's value) and their compliance."""
         m = x.size
-        ws = self._scratch(m)
-        ws.x[:m] = x
-        self._lib.hermite(m, ws.px, 2, self.length, self.n_el, *self._mesh_p, ws.pe, ws.pdofs,
-                          ws.pN)
+        ws = self._hermite_scratch(x, 2)
         for j, e in enumerate(ws.e[:m].tolist()):  # e = -1: no weight, no column
             ws.Z[j] = self._element_inverse_ptr(e)[0] if e >= 0 else None
         self._lib.contact_response(m, self.n_dof, ws.pN, ws.pdofs, ws.Z,
@@ -698,8 +684,7 @@ class TrackModel(NewmarkState):
         x = np.asarray(x, dtype=float).ravel()
         # the free solution depends on the state and dt only, not on where the loads will be:
         # a prediction at any subset of the contact points shares it with the step
-        key = (self._gen, self._newmark_c.dt)
-        if self._free is None or self._free["key"] != key:
+        if not self._free_fresh():
             self._keep_free(fac.solve(r := self._free_rhs()), r)
         if self._lib is not None:
             z_free, C = self._predict_compiled(x, self._free["u"], self._free["u_ptr"])

@@ -44,7 +44,7 @@ from .measured import CONVENTIONS, MeasuredProfile
 from .measured3d import MeasuredTrack3D
 from .out_of_round import OutOfRound
 from .psd_profile import GRID_POINTS_PER_WAVELENGTH, METHODS, PSDProfile
-from .rails import COMPONENTS, LATERAL
+from .rails import COMPONENTS, LATERAL, TrackIrregularity3D
 from .random3d import RandomTrack3D
 from .spectra import SPECTRA, SPECTRUM_NAMES_TEXT
 from .spectra3d import TRACK_SPECTRA
@@ -434,8 +434,8 @@ def irregularity_from_spec(spec: dict | None, problems: list[str], key: str = "i
         return None
     if model == "2d":  # the rules refused every lateral component: all terms are 2D
         return IrregularitySet(rail, wheel)
-    return IrregularitySet3D([r if isinstance(r, RandomTrack3D | MeasuredTrack3D | ComponentTerm)
-                              else ComponentTerm("vertical", r) for r in rail], wheel)
+    return IrregularitySet3D([r if isinstance(r, TrackIrregularity3D) else ComponentTerm("vertical", r)
+                              for r in rail], wheel)
 
 
 def _wheel_numbers(w, n_wheels) -> list[int]:

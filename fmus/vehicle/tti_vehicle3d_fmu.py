@@ -18,6 +18,7 @@ tti_vehicle_zhai.ZhaiIntegrator.step_generalised. One instance is one car.
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -294,9 +295,10 @@ class TtiVehicle3D(VehicleFacade, Fmi2Slave):
             self.log(f"refusing to step: {self._failure}", Fmi2Status.error)
             return False
         try:
-            finite = np.isfinite(self._W)
-            if not finite.all():
-                i, j = (int(k[0]) for k in np.nonzero(~finite))
+            # one scalar test in the usual case (as the 2D facade); the search only when it
+            # fails (a sum of huge finite values may overflow: then the search finds nothing)
+            if not math.isfinite(sum(self._W.ravel().tolist())) and not np.isfinite(self._W).all():
+                i, j = (int(k[0]) for k in np.nonzero(~np.isfinite(self._W)))
                 q = next(q for q, jj, _, _ in WRENCH if jj == j)
                 raise ParameterError(f"wheelset[{i + 1}].{q}", float(self._W[i, j]),
                                      f"wrench input must be finite (t = {current_time} s)")
@@ -315,8 +317,11 @@ class TtiVehicle3D(VehicleFacade, Fmi2Slave):
             Q = self._cache["Q"] = np.zeros(len(self._car.m))
         Q[15:] = self._W.reshape(-1)
         try:
-            with np.errstate(over="ignore", invalid="ignore"):   # reported just below
+            if self._integ.compiled:  # (C raises no numpy warnings)
                 self._integ.step_generalised(Q)
+            else:
+                with np.errstate(over="ignore", invalid="ignore"):   # reported just below
+                    self._integ.step_generalised(Q)
         except DivergenceError as e:
             self._fail(DivergenceError(f"{e} at t = {t_next:.9g} s (step from t = {current_time:.9g} s)"))
             return False

@@ -223,8 +223,7 @@ def _slotted(name, patterns, n) -> list[str]:
     return [name(p, b) for p in patterns for b in bindings(p, n)]
 
 
-def _probe_vehicle(s, n, name, verified, np, noun="wheel", position="wheel[{i}].x",
-                   outputs=("wheel[{i}].z", "wheel[{i}].v")) -> list[str]:
+def _probe_vehicle(s, n, name, verified, np, noun, position, outputs) -> list[str]:
     V, x0, dt = 10.0, 50.0, 1e-4
     s.set_values({name("speed"): V, name("x_start"): x0})
     s.setup(0.0)
@@ -255,8 +254,7 @@ def _probe_vehicle(s, n, name, verified, np, noun="wheel", position="wheel[{i}].
     return problems
 
 
-def _probe_track(s, n, name, verified, np, md, position="contact[{i}].x", load="contact[{i}].F",
-                 outputs=("contact[{i}].z", "contact[{i}].v")) -> list[str]:
+def _probe_track(s, n, name, verified, np, md, position, load, outputs) -> list[str]:
     from .errors import CosimError
 
     names = {v.name for v in md.modelVariables}

@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from test_vehicle_fmu import STATUS_DISCARD, STATUS_FATAL, Car
+from test_vehicle_fmu import STATUS_DISCARD, STATUS_FATAL, Car, instances
 from tti_vehicle3d import LEFT, PITCH, ROLL, WHEELSETS, Y, YAW, Z, Vehicle3D, dof
 from tti_vehicle3d_params import CAR_PARAMETERS_3D, PARAMETER_SETS_3D
 from tti_vehicle_zhai import ZhaiIntegrator, conservative_contact_stiffness
@@ -72,16 +72,7 @@ class Car3D(Car):
 
 @pytest.fixture
 def cars(unpacked):
-    made = []
-
-    def make(**kw):
-        made.append(Car3D(unpacked, name=f"car3d{len(made) + 1}", **kw))
-        return made[-1]
-
-    yield make
-    for c in made:
-        assert not [m for st, m in c.log if st == STATUS_FATAL], c.log
-        c.close()
+    yield from instances(unpacked, Car3D, "car3d")
 
 
 def wrench(Q) -> np.ndarray:

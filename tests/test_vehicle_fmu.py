@@ -76,12 +76,13 @@ class Car:
         self.fmu.freeInstance()
 
 
-@pytest.fixture
-def cars(unpacked):
+def instances(unpacked, cls=Car, prefix="car"):
+    """The body of a `cars` fixture: yields a factory of `cls` instances named prefix1,
+    prefix2, ...; afterwards checks each one's log and frees it."""
     made = []
 
     def make(**kw):
-        made.append(Car(unpacked, name=f"car{len(made) + 1}", **kw))
+        made.append(cls(unpacked, name=f"{prefix}{len(made) + 1}", **kw))
         return made[-1]
 
     yield make
@@ -89,6 +90,11 @@ def cars(unpacked):
         # the facade never raises, so pythonfmu never reports fmi2Fatal
         assert not [m for st, m in c.log if st == STATUS_FATAL], c.log
         c.close()
+
+
+@pytest.fixture
+def cars(unpacked):
+    yield from instances(unpacked)
 
 
 def test_model_description_has_the_contract_variables(unpacked):

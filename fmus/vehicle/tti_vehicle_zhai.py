@@ -459,14 +459,17 @@ class ZhaiIntegrator:
         wheels = self._wheel_args if F is not None else (0, None, None)
         if F is not None and F is not self._held_F[0]:  # (the facade passes one array)
             self._held_F = (F, p(F))
+        # the free accelerations at the end (two more mat-vecs) for body_accelerations, which
+        # only the per-wheel (2D) facade reads: the 3D facade maps the state itself
+        afree = self._afree_args if F is not None else (None,)
         ok = self._lib.zhai_step(*self._args, None if Qm is None else p(Qm), *wheels,
                                  None if F is None else self._held_F[1], dt, (0.5 + psi) * dt * dt,
                                  psi * dt * dt, (1 + phi) * dt, phi * dt, held[4], held[5],
-                                 held[6 + k], held[7 - k], *self._afree_args)
+                                 held[6 + k], held[7 - k], *afree)
         self.A_prev = A
         self.n += 1
         self._restart = False
-        self._afree_of = (self.X, self.V, self.n)
+        self._afree_of = (self.X, self.V, self.n) if F is not None else (None, None, -1)
         if not ok:
             self._raise_divergence()
 

@@ -68,6 +68,22 @@ MONITOR_OUTPUTS = [
     ("stress.mises", "Pa", "von Mises stress at the monitor point and depth, plane strain (0 outside a continuum)"),
     ("bridge.z", "m", "girder displacement at the monitor point, downward positive (0 off a bridge)"),
     ("bridge.a", "m/s2", "girder acceleration at the monitor point, downward positive (0 off a bridge)"),
+    # the monitor layers (monitors = [{x, layer}], docs/structures.md): 0 where the kind has none
+    ("rail.F", "N", "force of the fastener nearest to the monitor point (the springs below the rail), compression positive"),
+    ("slab.v", "m/s", "slab (ballast: nearest sleeper; bridge: track bed; continuum: top surface) velocity, downward positive"),
+    ("slab.F", "N/m", "force per metre of track in the springs below the slab (CA mortar; sleeper ballast springs over the sleeper spacing; bed/base or bed/girder interface; continuum: -sigma_zz x width on top of the layer below), compression positive"),
+    ("base.z", "m", "base displacement (slab: base beam; ballast: ballast mass; double_block: supporting layer; continuum: top of the second layer), downward positive (0 where there is no base)"),
+    ("base.v", "m/s", "base velocity, downward positive (0 where there is no base)"),
+    ("base.a", "m/s2", "base acceleration, downward positive (0 where there is no base)"),
+    ("base.F", "N/m", "force per metre of track in the springs below the base (the subgrade; continuum: -sigma_zz x width on top of the layer below), compression positive"),
+    ("subgrade.z", "m", "displacement of the subgrade surface (Winkler kinds: the base on it; continuum: top of the surface layer), downward positive (0 where there is none)"),
+    ("subgrade.v", "m/s", "velocity of the subgrade surface, downward positive (0 where there is none)"),
+    ("subgrade.a", "m/s2", "acceleration of the subgrade surface, downward positive (0 where there is none)"),
+    ("subgrade.F", "N/m", "force per metre of track on the subgrade surface (its springs; continuum: -sigma_zz x width on top of it), compression positive"),
+    ("girder.z", "m", "girder displacement at the monitor point, downward positive (0 off a bridge)"),
+    ("girder.v", "m/s", "girder velocity at the monitor point, downward positive (0 off a bridge)"),
+    ("girder.a", "m/s2", "girder acceleration at the monitor point, downward positive (0 off a bridge)"),
+    ("girder.F", "N", "force of the bearing nearest to the monitor point (per bearing, per rail), compression positive (0 off a bridge)"),
 ]
 assert [key for key, _, _ in MONITOR_OUTPUTS] == list(fe.MONITOR_QUANTITIES)
 

@@ -17,6 +17,17 @@ STRESS_QUANTITIES = ("stress.xx", "stress.zz", "stress.xz", "stress.mises")
 BRIDGE_QUANTITIES = ("bridge.z", "bridge.a")
 BRIDGE_KINDS = ("bridge",)
 CONTINUUM_KINDS = ("continuum", "transition")  # sections with stresses at a depth
+# The monitor layers (`monitors = [{x, layer}]`) each kind has, from the top down: the track FMU's
+# substructures say the same in their `monitor_layers` (tests/test_monitor_layers.py checks it).
+# A continuum's stack decides which it has (continuum_layers).
+LAYERS = ("rail", "slab", "base", "subgrade", "girder")
+KIND_LAYERS = {"rigid": ("rail",), "slab": ("rail", "slab", "base", "subgrade"),
+               "ballast": ("rail", "slab", "base", "subgrade"),
+               "double_block": ("rail", "slab", "base", "subgrade"),
+               "bridge": ("rail", "slab", "girder"),
+               "continuum": ("rail", "slab", "base", "subgrade"),
+               "transition": ("rail", "slab", "base", "subgrade")}
+LAYER_QUANTITIES = ("z", "v", "a", "F")  # monitor[k].<layer>.<q>
 
 
 @dataclass(frozen=True)
@@ -105,10 +116,38 @@ def section_at(spans: list[SectionSpan], x: float) -> SectionSpan | None:
     return inside[-1] if inside else None
 
 
+def continuum_layers(layers) -> tuple[str, ...]:
+    """The monitor layers of a continuum stack (its `layers` tables, top down): slab = the top
+    layer, subgrade = the first layer below it with `surface = true`, else the third layer, base
+    = the second layer if it lies above the subgrade (as the FMU's continuum.monitor_tops)."""
+    n = len(layers)
+    marked = [k for k in range(1, n) if isinstance(layers[k], dict) and layers[k].get("surface")]
+    sub = marked[0] if marked else (2 if n >= 3 else None)
+    out = ("rail", "slab")
+    if n >= 2 and (sub is None or sub > 1):
+        out += ("base",)
+    return out + (("subgrade",) if sub is not None else ())
+
+
+def kind_layers(kind: str, section: dict | None = None) -> tuple[str, ...]:
+    """The monitor layers of a section of `kind` (its scenario table for a continuum's stack;
+    the default stack has them all)."""
+    if kind in CONTINUUM_KINDS and section is not None and isinstance(section.get("layers"), list):
+        return continuum_layers(section["layers"])
+    return KIND_LAYERS.get(kind, ())
+
+
 def monitor_quantities(sc, m: dict) -> tuple[str, ...]:
-    """The quantities recorded at monitor point m ({x, depth}) of the scenario."""
-    q = RAIL_QUANTITIES
+    """The quantities recorded at monitor point m ({x, depth, layer}) of the scenario: with a
+    layer its z, v, a, F (and the stresses with a depth), else the rail, the structure under the
+    fastener and the fastener force (and the stresses, the girder where there are any)."""
     here = section_at(sections(sc), m["x"])
+    if m.get("layer") is not None:
+        q = tuple(f"{m['layer']}.{k}" for k in LAYER_QUANTITIES)
+        if m.get("depth") is not None and here is not None and here.kind in CONTINUUM_KINDS:
+            q += STRESS_QUANTITIES
+        return q
+    q = RAIL_QUANTITIES
     if m.get("depth") is not None and here is not None and here.kind in CONTINUUM_KINDS:
         q += STRESS_QUANTITIES
     if here is not None and here.kind in BRIDGE_KINDS:

@@ -21,6 +21,9 @@ WHEEL_QUANTITIES = (  # (channel suffix, Exchange field, unit)
 )
 MONITOR_UNITS = {"z": "m", "v": "m/s", "a": "m/s2", "F": "N", "xx": "Pa", "zz": "Pa", "xz": "Pa",
                  "mises": "Pa", "open": "1", "iterations": "1"}
+# the force below a monitor layer: per support or per metre of track (the track FMU's LAYER_FORCE_UNITS)
+LAYER_FORCE_UNITS = {"rail.F": "N", "slab.F": "N/m", "base.F": "N/m", "subgrade.F": "N/m",
+                     "girder.F": "N"}
 
 
 @dataclass
@@ -65,7 +68,8 @@ class Recorder:
 
     @staticmethod
     def _monitor_unit(name: str) -> str:
-        return MONITOR_UNITS.get(name.split(".")[-1], "")
+        layer_force = LAYER_FORCE_UNITS.get(".".join(name.split(".")[-2:]))
+        return layer_force or MONITOR_UNITS.get(name.split(".")[-1], "")
 
     def observe(self, n: int, t: float, ex, iterations: int = 1) -> None:
         if n % self.every or self.count >= self.n_points:

@@ -134,7 +134,10 @@ MONITOR = Either((Number("m"), Table([
     Key("x", Number("m"), REQUIRED, "m", "position along the track"),
     Key("depth", Number("m", (non_negative,)), None, "m", "depth below the top of a continuum "
         "section: its stresses are recorded too"),
-])), "must be a position x [m] or a table {x = ..., depth = ...}", name="a number or a table")
+    Key("layer", Choice(("rail", "slab", "base", "subgrade", "girder")), None, "", "record this "
+        "layer's z, v, a and the force in the springs below it (docs/structures.md)"),
+])), "must be a position x [m] or a table {x = ..., depth = ..., layer = ...}",
+    name="a number or a table")
 WINDOW = Table([
     Key("length", Number("m", (positive,)), REQUIRED, "m", "window length: at least the "
         "train's length (first to last wheel) + 2 x margin + 2 m; at or above the track's "
@@ -219,7 +222,8 @@ TRACK = Table([
        "`\"fastener.stiffness\" = 6.0e7` (SI, per rail)"),
     _k("monitors", Array(MONITOR), [], "m", "monitor points: positions x [m] (rail/slab "
        "response, fastener force, girder on a bridge) or tables {x, depth} (also the "
-       "continuum stresses at that depth)"),
+       "continuum stresses at that depth) or {x, layer} (layer = rail, slab, base, subgrade or "
+       "girder: its z, v, a and the force below it; docs/scenario.md#monitor-layers)"),
     Key("section", Tables(SECTION), None, "", "the track along x, one entry per section "
         "(`[[track.section]]`); replaces `preset`, `length` and `elements_per_bay`"),
     _k("gravity", bool, False, "", "self-weight of the track and structures (with sections): "
@@ -284,10 +288,12 @@ DELEGATED = ("contact", "irregularity")
 def _track_layout(c) -> None:
     """Monitors as tables {x, depth}; with sections: the track is as long as they reach, and
     the single-preset keys are not given (each section has its own)."""
-    c.values["monitors"] = [m if isinstance(m, dict) else {"x": m, "depth": None}
+    c.values["monitors"] = [m if isinstance(m, dict) else {"x": m, "depth": None, "layer": None}
                             for m in c["monitors"]]
     sections = c["section"]
     if sections is None:
+        if c.ok("preset"):
+            _monitor_layers(c, lambda x: (None, c["preset"], None))
         # these describe structures: a single preset has none of them
         for name, default in (("gravity", False), ("settlement", None), ("z_from", "as-built")):
             if c.ok(name) and c[name] not in (default, {}):
@@ -314,6 +320,13 @@ def _track_layout(c) -> None:
     from .layout import CONTINUUM_KINDS, SectionSpan, section_at
 
     spans = [SectionSpan(i, t["kind"], *t["x"]) for i, t in enumerate(c.values["section"])]
+
+    def where(x):
+        here = section_at(spans, x)
+        return (None, None, None) if here is None else \
+            (here.index, here.kind, c.values["section"][here.index])
+
+    _monitor_layers(c, where)
     for i, m in enumerate(c["monitors"]):
         here = section_at(spans, m["x"])
         if m["depth"] is not None and here is not None and here.kind not in CONTINUUM_KINDS:
@@ -328,6 +341,28 @@ def _track_layout(c) -> None:
     elif abs(c["length"] - end) > 1e-9 * max(1.0, end):
         c.fail("length", c["length"], f"must equal the end of the last section ({end:g} m), or "
                "be left out")
+
+
+def _monitor_layers(c, where) -> None:
+    """A monitor's layer must be one the track has at its x (where(x): section index or None,
+    kind, section table)."""
+    from .layout import KIND_LAYERS, kind_layers
+
+    for i, m in enumerate(c["monitors"]):
+        if m.get("layer") is None:
+            continue
+        index, kind, table = where(m["x"])
+        if kind is None:
+            continue  # off the track: reported by the consistency check
+        has = kind_layers(kind, table)
+        if m["layer"] not in has:
+            at = f"section[{index}] ({kind})" if index is not None else f"preset {kind!r}"
+            kinds = [k for k, layers in KIND_LAYERS.items() if m["layer"] in layers]
+            c.report.bad(f"{c.path}.monitors[{i}].layer", m["layer"], f"at x = {m['x']:g} m the "
+                         f"track is {at}, which has the layers {', '.join(has)}; "
+                         f"{m['layer']!r} is a layer of {', '.join(kinds)}"
+                         + (" (a continuum's: of its stack)" if kind in ("continuum", "transition")
+                            else ""))
 
 
 def _wheelrail(c) -> None:

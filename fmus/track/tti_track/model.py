@@ -816,7 +816,7 @@ class TrackModel(NewmarkState):
         key = x.tobytes() + depth.tobytes()
         if self._monitor_plan is None or self._monitor_plan[0] != key:
             self._monitor_plan = (key, MonitorPlan(self, x, depth))
-        return self._monitor_plan[1].values(self._X)
+        return self._monitor_plan[1].values(self._X, self._open, self._active)
 
     def fastener_forces(self) -> np.ndarray:
         """Force of every fastener [N] (compression positive), fasteners at x_fasteners."""

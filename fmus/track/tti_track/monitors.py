@@ -19,11 +19,22 @@ from .substructures.base import OutsideError
 
 # Monitor quantities, in output order. slab.* is the structure under the fastener (slab, sleeper,
 # concrete bed or the top of a continuum), stress.* a continuum point at monitor depth (Pa,
-# tension positive), bridge.* the girder. Quantities a section does not have read 0.
+# tension positive), bridge.* the girder. Then the layer quantities <layer>.z|v|a|F of the
+# monitor layers (substructures/base.py LAYERS; girder.z|a = bridge.z|a, rail.F = fastener.F).
+# Quantities a section does not have read 0.
 MONITOR_QUANTITIES = ("rail.z", "rail.v", "rail.a", "slab.z", "slab.a", "fastener.F",
-                      "stress.xx", "stress.zz", "stress.xz", "stress.mises", "bridge.z", "bridge.a")
-# rows of the probe matrix: each a linear functional of the field
-ROWS = ("rail", "layer", "fastener_k", "fastener_c", "sxx", "szz", "sxz", "syy", "bridge")
+                      "stress.xx", "stress.zz", "stress.xz", "stress.mises", "bridge.z", "bridge.a",
+                      "rail.F", "slab.v", "slab.F", "base.z", "base.v", "base.a", "base.F",
+                      "subgrade.z", "subgrade.v", "subgrade.a", "subgrade.F",
+                      "girder.z", "girder.v", "girder.a", "girder.F")
+# <layer>.F: per support [N] (the fastener; the girder's nearest bearing) or per metre of track
+LAYER_FORCE_UNITS = {"rail": "N", "slab": "N/m", "base": "N/m", "subgrade": "N/m", "girder": "N"}
+# rows of the probe matrix: each a linear functional of the field (the first nine as before the
+# layer monitors: their values bit for bit the same)
+ROWS = ("rail", "layer", "fastener_k", "fastener_c", "sxx", "szz", "sxz", "syy", "bridge",
+        "base", "subgrade", "slab_k", "slab_c", "base_k", "base_c", "subgrade_k", "subgrade_c",
+        "girder_k", "girder_c")
+FORCE_LAYERS = ("slab", "base", "subgrade", "girder")
 
 
 class MonitorPlan:
@@ -44,6 +55,7 @@ class MonitorPlan:
         row = {name: i for i, name in enumerate(ROWS)}
         entries = []  # (row, raw dofs, weights)
         ground = []   # (row, constant)
+        tensionless = []  # (point, layer, ForceProbe) of compression-only springs
 
         def put(name, j, dofs, w):
             entries.append((row[name] * m + j, np.asarray(dofs), np.asarray(w, dtype=float)))
@@ -64,7 +76,8 @@ class MonitorPlan:
                 ground.append((row["fastener_k"] * m + j, -model._kf[f] * model._ground_u([fr])[0]))
             put("fastener_c", j, both, [model._cf[f], -model._cf[f]][:len(both)])
             for probe, names in (("layer", ("layer",)), ("bridge", ("bridge",)),
-                                 ("stress", ("sxx", "szz", "sxz", "syy"))):
+                                 ("stress", ("sxx", "szz", "sxz", "syy")), ("base", ("base",)),
+                                 ("subgrade", ("subgrade",))):
                 try:
                     p = sup.probes[probe](xj, dj) if probe in sup.probes else None
                 except OutsideError as err:  # e.g. a depth below the bottom of a continuum
@@ -74,6 +87,18 @@ class MonitorPlan:
                     w = np.atleast_2d(p.weights)
                     for k, name in enumerate(names):
                         put(name, j, p.dofs, w[k])
+            for name in FORCE_LAYERS:
+                f = sup.probes[name + ".F"](xj, dj) if name + ".F" in sup.probes else None
+                if f is None:
+                    continue
+                if f.tensionless >= 0:  # from the active set at each read (0 while open)
+                    tensionless.append((j, name, f))
+                    continue
+                put(name + "_k", j, f.dofs, f.k_weights)
+                put(name + "_c", j, f.dofs, f.c_weights)
+                if f.ground_k and model.layout.settlement is not None \
+                        and model.layout.settlement.at == "base":  # the ground below has settled
+                    ground.append((row[name + "_k"] * m + j, -f.ground_k * float(model.layout.settlement(xj))))
         raise_if(problems, "monitor points")
         r = np.concatenate([np.full(d.size, i) for i, d, _ in entries])
         ext = model._ext[np.concatenate([d for _, d, _ in entries])]
@@ -88,7 +113,7 @@ class MonitorPlan:
         ref = model._reference()
         if ref is not None:  # displacements from the as-built state; forces and stresses total
             shift = P @ ref
-            for name in ("rail", "layer", "bridge"):
+            for name in ("rail", "layer", "bridge", "base", "subgrade"):
                 rows = slice(row[name] * m, (row[name] + 1) * m)
                 const[rows] -= shift[rows]
         self.P, self.const, self.m = P, const, m
@@ -98,9 +123,25 @@ class MonitorPlan:
         # no stress probe (no continuum at these points): the stresses and von Mises are 0
         stress = slice(row["sxx"] * m, (row["syy"] + 1) * m)
         self._stress = bool(P[stress].nnz or const[stress].any())
+        self._tensionless = self._springs(model, tensionless)
 
-    def values(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        """Every MONITOR_QUANTITIES entry at the points, from the state X = [u; v; a] (3, n)."""
+    @staticmethod
+    def _springs(model, found):
+        """(point, layer, spring index in the active set, scale) of tensionless layer forces."""
+        act = model._active
+        out = []
+        for j, name, f in found:
+            a = model._ext[f.tensionless]
+            i = np.flatnonzero(act.a == a)
+            if i.size != 1:  # the substructure named a DOF that is no single tensionless spring
+                raise AssertionError(f"monitor[{j + 1}].{name}.F: no tensionless spring at DOF {a}")
+            out.append((j, name, int(i[0]), f.scale))
+        return out
+
+    def values(self, X: np.ndarray, open_: np.ndarray | None = None, act=None) -> dict[str, np.ndarray]:
+        """Every MONITOR_QUANTITIES entry at the points, from the state X = [u; v; a] (3, n);
+        open_ (the open tensionless supports) and act (the model's ActiveSet) for the forces of
+        tensionless layers."""
         m = self.m
         # probe rows applied to u, v, a: one kernel call, else three sparse mat-vecs (P @ X.T
         # copies X into C order first, 2x slower; the sums are the same, bit for bit)
@@ -111,12 +152,25 @@ class MonitorPlan:
         val[..., 0] += self.const.reshape(len(ROWS), m)
         r = {name: val[i] for i, name in enumerate(ROWS)}
         sxx, szz, sxz, syy = (r[k][:, 0] for k in ("sxx", "szz", "sxz", "syy"))
-        return {
+        force = {name: r[name + "_k"][:, 0] + r[name + "_c"][:, 1] for name in FORCE_LAYERS}
+        for j, name, i, scale in self._tensionless:  # k (d - gap) + c (v_a - v_b), 0 while open
+            closed = not bool(open_[i])
+            d = act.compression(X[0])[i] - act.gap[i]
+            force[name][j] = scale * (act.k[i] * d + act.c[i] * act.compression(X[1])[i]) if closed else 0.0
+        fastener = r["fastener_k"][:, 0] + r["fastener_c"][:, 1]
+        out = {
             "rail.z": r["rail"][:, 0], "rail.v": r["rail"][:, 1], "rail.a": r["rail"][:, 2],
             "slab.z": r["layer"][:, 0], "slab.a": r["layer"][:, 2],
-            "fastener.F": r["fastener_k"][:, 0] + r["fastener_c"][:, 1],
+            "fastener.F": fastener,
             "stress.xx": sxx, "stress.zz": szz, "stress.xz": sxz,
             "stress.mises": np.sqrt(0.5 * ((sxx - szz) ** 2 + (szz - syy) ** 2 + (syy - sxx) ** 2)
                                     + 3.0 * sxz ** 2) if self._stress else np.zeros(m),
             "bridge.z": r["bridge"][:, 0], "bridge.a": r["bridge"][:, 2],
+            "rail.F": fastener.copy(), "slab.v": r["layer"][:, 1], "slab.F": force["slab"],
         }
+        for name in ("base", "subgrade"):
+            out.update({f"{name}.z": r[name][:, 0], f"{name}.v": r[name][:, 1],
+                        f"{name}.a": r[name][:, 2], f"{name}.F": force[name]})
+        out.update({"girder.z": r["bridge"][:, 0].copy(), "girder.v": r["bridge"][:, 1],
+                    "girder.a": r["bridge"][:, 2].copy(), "girder.F": force["girder"]})
+        return out

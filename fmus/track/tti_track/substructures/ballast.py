@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from ..params import FastenerParams, preset_fastener
 from ..schema import non_negative, param, positive
-from .base import Context, Support, nearest_probe
+from .base import Context, Support, nearest_probe, spring_force
 
 
 @dataclass
@@ -47,6 +47,12 @@ class Ballast:
         pass
 
     @staticmethod
+    def monitor_layers(params) -> tuple:
+        """slab = the sleeper, base = the ballast mass, subgrade = its spring to the ground
+        (the subgrade's surface moves with the ballast mass)."""
+        return ("slab", "base", "subgrade")
+
+    @staticmethod
     def build(ctx: Context) -> Support:
         asm, b, xf = ctx.asm, ctx.section.params, ctx.fasteners
         sleeper = asm.dofs(xf, 1)
@@ -60,5 +66,22 @@ class Ballast:
         if b.shear_stiffness > 0 or b.shear_damping > 0:
             asm.spring("K", ballast[:-1], ballast[1:], b.shear_stiffness)
             asm.spring("C", ballast[:-1], ballast[1:], b.shear_damping)
+        # forces per metre [N/m]: the nearest rail seat's spring force over its sleeper spacing
+        per_m = 1.0 / ctx.section.fastener.spacing
+
+        def sleeper_at(x, depth=0.0):
+            return nearest_probe(xf, sleeper, x)
+
+        def ballast_at(x, depth=0.0):
+            return nearest_probe(xf, ballast, x)
+
+        def subgrade_force(x, depth=0.0):
+            return spring_force(ballast_at(x), None, b.subgrade_stiffness * per_m,
+                                b.subgrade_damping * per_m)
+
         return Support(below=sleeper,
-                       probes={"layer": lambda x, depth: nearest_probe(xf, sleeper, x)})
+                       probes={"layer": sleeper_at, "base": ballast_at, "subgrade": ballast_at,
+                               "slab.F": lambda x, depth: spring_force(
+                                   sleeper_at(x), ballast_at(x), b.ballast_stiffness * per_m,
+                                   b.ballast_damping * per_m),
+                               "base.F": subgrade_force, "subgrade.F": subgrade_force})

@@ -12,6 +12,8 @@ A substructure is one class per file in this package:
         def check(section, problems) -> None: ...     # rules across its keys (optional)
         @staticmethod
         def build(ctx: Context) -> Support: ...       # add its elements below the fasteners
+        @staticmethod
+        def monitor_layers(params) -> tuple: ...       # its LAYERS below the rail, top down
 
 `build` adds DOFs, elements, springs, masses, fixed supports and tensionless springs to
 `ctx.asm` for the section's x-range and returns the DOF under each fastener of the section (the
@@ -39,6 +41,26 @@ class Probe:
 
     dofs: np.ndarray
     weights: np.ndarray
+
+
+@dataclass
+class ForceProbe:
+    """The force in the springs below a layer at a point, compression positive, per support [N]
+    or per metre of track [N/m] (monitors.LAYER_FORCE_UNITS says which for each layer):
+    value = k_weights . u[dofs] + c_weights . v[dofs] (raw DOFs; the springs and the dampers).
+
+    ground_k: the stiffness of the part that ends on the ground (a settlement `at = "base"` of
+    the ground at x moves its far end: value -= ground_k * s(x)). tensionless: the raw upper DOF
+    of a compression-only spring whose force this is (the model's active set then gives it: 0
+    when open), `scale` turning its force [N] into the quantity (1 / tributary length [1/m]).
+    """
+
+    dofs: np.ndarray
+    k_weights: np.ndarray
+    c_weights: np.ndarray
+    ground_k: float = 0.0
+    tensionless: int = -1
+    scale: float = 1.0
 
 
 @dataclass
@@ -81,11 +103,19 @@ class Support:
 
 # The probe names the model knows (monitor quantities are read through them):
 #   "layer":  the structure right under the fastener (slab, sleeper, concrete bed, top of the
-#             continuum), its vertical displacement -> monitor slab.z / slab.a
-#   "bridge": the girder's vertical displacement -> monitor bridge.z / bridge.a
+#             continuum), its vertical displacement -> monitor slab.z / slab.v / slab.a
+#   "bridge": the girder's vertical displacement -> monitor bridge.z / bridge.a, girder.z|v|a
 #   "stress": (3, k) weights giving sigma_xx, sigma_zz, sigma_xz [Pa, tension positive] at
 #             (x, depth) -> monitor stress.xx / .zz / .xz (and von Mises from them)
-PROBES = ("layer", "bridge", "stress")
+#   "base", "subgrade": the vertical displacement of that layer (its top surface)
+#             -> monitor base.z|v|a, subgrade.z|v|a
+#   "slab.F", "base.F", "subgrade.F", "girder.F": a ForceProbe, the force in the springs below
+#             that layer -> monitor <layer>.F
+# A kind lists the layers it has (besides the rail) in `monitor_layers(params)`.
+PROBES = ("layer", "bridge", "stress", "base", "subgrade", "slab.F", "base.F", "subgrade.F",
+          "girder.F")
+# the monitor layers of the scenario (`monitors = [{x, layer}]`), from the top down
+LAYERS = ("rail", "slab", "base", "subgrade", "girder")
 
 
 def beam_probe(el_x0: np.ndarray, el_le: np.ndarray, el_dofs: np.ndarray, x: float) -> Probe:
@@ -112,3 +142,16 @@ def nearest_probe(x_points: np.ndarray, dofs: np.ndarray, x: float) -> Probe:
 class OutsideError(ValueError):
     """Raised by a probe function for a point outside its structure (e.g. a monitor depth below
     the bottom of a continuum); the message says why, the model names the monitor."""
+
+
+def spring_force(upper: Probe, lower: Probe | None, k: float, c: float) -> ForceProbe:
+    """The force of springs k and dampers c between the points `upper` and `lower` (None: the
+    ground) read by two displacement probes: k (z_upper - z_lower) + c (v_upper - v_lower).
+    Distributed springs [N/m2, N.s/m2] between Hermite-interpolated beams give the force per
+    metre [N/m] at x (the consistent Winkler matrices are exactly this line load)."""
+    if lower is None:
+        w = np.asarray(upper.weights, dtype=float)
+        return ForceProbe(np.asarray(upper.dofs), k * w, c * w, ground_k=k)
+    dofs = np.concatenate([upper.dofs, lower.dofs])
+    w = np.concatenate([np.asarray(upper.weights, float), -np.asarray(lower.weights, float)])
+    return ForceProbe(dofs, k * w, c * w)

@@ -45,9 +45,10 @@ from ..beam import beam_stiffness, line_matrix
 from ..params import FastenerParams
 from ..schema import (boolean, group, integer_at_least, non_negative, one_of, param, positive,
                       problem)
-from .base import Context, Support
+from .base import Context, ForceProbe, Support
 from .double_block import double_block_fastener
-from .layers import BedParams, Layer, contact, fastener_nodes, grid, interface, layer
+from .layers import (BedParams, Layer, contact, fastener_nodes, grid, interface, layer,
+                     support_force)
 
 
 def _ratio(v):
@@ -176,6 +177,11 @@ class Bridge:
                                     f"(fastener.spacing = {section.fastener.spacing:g} m)", p.span))
 
     @staticmethod
+    def monitor_layers(params) -> tuple:
+        """slab = the track bed on the girder, girder (its bearings below it)."""
+        return ("slab", "girder")
+
+    @staticmethod
     def build(ctx: Context) -> Support:
         asm, sec, xf = ctx.asm, ctx.section, ctx.fasteners
         p, g = sec.params, sec.params.girder
@@ -243,9 +249,20 @@ class Bridge:
             """Spring force of every bearing [N], compression positive."""
             return {"x": bx.tolist(), "force": (p.bearing.stiffness * (U[top] - U[foot])).tolist()}
 
+        def bearing_force(xq, depth=0.0):
+            """The nearest bearing [N] (per support): k (z_girder - z_pier) + c (v - v_pier)."""
+            j = int(np.argmin(np.abs(bx - xq)))
+            w = np.array([1.0, -1.0])
+            return ForceProbe(np.array([top[j], foot[j]]), p.bearing.stiffness * w,
+                              p.bearing.damping * w)
+
         return Support(below=below,
                        probes={"layer": lambda xq, depth: beds[cell_of(xq)].probe(xq),
-                               "bridge": lambda xq, depth: girders[cell_of(xq)].probe(xq)},
+                               "bridge": lambda xq, depth: girders[cell_of(xq)].probe(xq),
+                               "slab.F": lambda xq, depth: support_force(
+                                   beds[cell_of(xq)], girders[cell_of(xq)], p.interface_stiffness,
+                                   p.interface_damping, p.interface, xq),
+                               "girder.F": bearing_force},
                        fields={"bearings": bearing_forces})
 
 

@@ -38,7 +38,7 @@ from .. import quad
 from ..params import FastenerParams
 from ..schema import (boolean, integer_at_least, non_negative, one_of, param, poisson, positive,
                       problem, raise_if, read, warning)
-from .base import Context, OutsideError, Probe, Support
+from .base import Context, ForceProbe, OutsideError, Probe, Support
 from .double_block import double_block_fastener
 
 MAX_ASPECT = 10.0  # element aspect ratio above which a warning is given
@@ -210,6 +210,25 @@ def node_rows(layers) -> list[tuple[float, str, int]]:
 def end_keys(layers) -> list[tuple[str, float, str]]:
     """The `Support.ends` keys of one grid line's DOFs, in node-row order."""
     return [(c, round(d, 6), copy) for d, copy, _ in node_rows(layers) for c in ("ux", "uz")]
+
+
+def monitor_tops(layers) -> dict:
+    """Which layer's top surface each monitor layer is (layer tables or LayerParams, top down):
+    slab = the top layer; subgrade = the first layer below it marked `surface` (the subgrade
+    surface), else the third layer; base = the second layer if it lies above the subgrade.
+    A monitor layer the stack does not have is left out."""
+    def flag(lay):
+        return bool(lay.get("surface", False) if isinstance(lay, dict) else lay.surface)
+
+    n = len(layers)
+    marked = [k for k in range(1, n) if flag(layers[k])]
+    sub = marked[0] if marked else (2 if n >= 3 else None)
+    out = {"slab": 0}
+    if n >= 2 and (sub is None or sub > 1):
+        out["base"] = 1
+    if sub is not None:
+        out["subgrade"] = sub
+    return out
 
 
 def is_continuum(section) -> bool:
@@ -404,7 +423,36 @@ def build_block(ctx: Context, block: Block, layers, base: str, base_depth: float
                 "syy": syy.tolist(),
                 "mises": quad.von_mises(s[:, 0], s[:, 1], s[:, 2], block.nu).tolist()}
 
-    return Support(below=uz[top[i_f]], probes={"layer": layer_probe, "stress": stress_probe},
+    bottoms = np.cumsum([lay.thickness for lay in layers])  # depth of each layer's bottom [m]
+
+    def surface_probe(k):  # u_z of the top of layer k (the lower copy at an interface)
+        d = 0.0 if k == 0 else float(bottoms[k - 1])
+        r = next(r for r, (dr, copy, _) in enumerate(block.rows) if copy == "" and abs(dr - d) < 1e-9)
+
+        def probe(x, depth=0.0):
+            i = int(np.clip(np.searchsorted(block.grid, x, side="right") - 1, 0, nx - 2))
+            t = float(np.clip((x - block.grid[i]) / (block.grid[i + 1] - block.grid[i]), 0.0, 1.0))
+            return Probe(uz[block.column[[i, i + 1], r]], np.array([1.0 - t, t]))
+        return probe
+
+    def traction(d):
+        """-sigma_zz * width [N/m] (compression positive) at depth d, in the element below it
+        (the bottom element at the base), with the stiffness-proportional damping's share."""
+        def probe(x, depth=0.0):
+            e, xi, eta = block.element_at(x, d)
+            w = -block.width[e] * quad.stress_matrix(xz[e:e + 1], D[e], xi, eta)[0][1]
+            return ForceProbe(dofs[e], w, block.beta[e] * w)
+        return probe
+
+    tops = monitor_tops(layers)
+    probes = {"layer": layer_probe, "stress": stress_probe}
+    for name, k in tops.items():
+        if name != "slab":
+            probes[name] = surface_probe(k)
+        # the force below the layer: at its bottom; the subgrade's: on its surface
+        probes[name + ".F"] = traction(float(bottoms[k] if name != "subgrade" else
+                                             (bottoms[k - 1] if k > 0 else 0.0)))
+    return Support(below=uz[top[i_f]], probes=probes,
                    ends={"left": end(0), "right": end(nx - 1)}, fields={"stress": stress_field})
 
 
@@ -488,6 +536,11 @@ class Continuum:
         """The WJ-8 fastener of the double-block track the default stack models (the
         `double_block` kind's: 3.75e7 N/m, 4.77e4 N.s/m, 0.65 m)."""
         return double_block_fastener()
+
+    @classmethod
+    def monitor_layers(cls, params) -> tuple:
+        """The monitor layers of its stack: the top surfaces of `monitor_tops`."""
+        return tuple(monitor_tops(params.layers))
 
     @classmethod
     def layers(cls, params, path: str = "layers") -> list:

@@ -23,7 +23,8 @@ import numpy as np
 from ..params import FastenerParams
 from ..schema import group, non_negative, param, positive, problem
 from .base import Context, Support
-from .layers import BedParams, contact, fastener_nodes, foundation, grid, interface, layer
+from .layers import (BedParams, contact, fastener_nodes, foundation, grid, interface, layer,
+                     support_force)
 
 
 def double_block_fastener() -> FastenerParams:
@@ -112,6 +113,12 @@ class DoubleBlock:
                                     p.joint_pitch))
 
     @staticmethod
+    def monitor_layers(params) -> tuple:
+        """slab = the track bed, base = the supporting layer, subgrade = the foundation under it
+        (its surface moves with the base)."""
+        return ("slab", "base", "subgrade")
+
+    @staticmethod
     def build(ctx: Context) -> Support:
         asm, sec, xf = ctx.asm, ctx.section, ctx.fasteners
         p, s = sec.params, sec.fastener.spacing
@@ -151,7 +158,17 @@ class DoubleBlock:
             return {("bed", "z"): bed[0], ("bed", "r"): bed[1],
                     ("base", "z"): base_node[0], ("base", "r"): base_node[1]}
 
+        def subgrade_force(xq, depth=0.0):
+            return support_force(base, None, p.subgrade_stiffness, p.subgrade_damping,
+                                 p.subgrade, xq)
+
         return Support(below=below,
-                       probes={"layer": lambda xq, depth: bed_at(xq).probe(xq)},
+                       probes={"layer": lambda xq, depth: bed_at(xq).probe(xq),
+                               "base": lambda xq, depth: base.probe(xq),
+                               "subgrade": lambda xq, depth: base.probe(xq),
+                               "slab.F": lambda xq, depth: support_force(
+                                   bed_at(xq), base, p.interface_stiffness, p.interface_damping,
+                                   p.interface, xq),
+                               "base.F": subgrade_force, "subgrade.F": subgrade_force},
                        ends={"left": ends(beds[0].nodes[0], base.nodes[0]),
                              "right": ends(beds[-1].nodes[-1], base.nodes[-1])})

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..beam import beam_stiffness, line_matrix
 from ..schema import one_of, param, positive
-from .base import Probe, beam_elements, beam_probe
+from .base import ForceProbe, Probe, beam_elements, beam_probe, spring_force
 
 CONTACTS = ("bonded", "tensionless")
 contact = one_of(*CONTACTS)
@@ -133,6 +133,20 @@ def foundation(asm, lay: Layer, k: float, c: float, kind: str, where: str) -> No
         asm.add("C", lay.elements, line_matrix(c, lay.le), ground=True)
 
 
+def support_force(upper: Layer, lower: Layer | None, k: float, c: float, kind: str,
+                  x: float) -> ForceProbe:
+    """The force per metre [N/m] at x of an interface (lower: the layer below) or a foundation
+    (lower None) made by `interface` / `foundation`: bonded, the interpolated line load
+    k (z_upper - z_lower) + c (v_upper - v_lower); tensionless, the lumped spring of the upper
+    layer's node nearest to x over its tributary length (0 while open)."""
+    if kind == "tensionless":
+        i = int(np.argmin(np.abs(upper.x - x)))
+        t = float(upper.tributary()[i])
+        return ForceProbe(np.zeros(0, int), np.zeros(0), np.zeros(0),
+                          tensionless=int(upper.nodes[i, 0]), scale=1.0 / t)
+    return spring_force(upper.probe(x), None if lower is None else lower.probe(x), k, c)
+
+
 def fastener_nodes(lay: Layer, xf: np.ndarray) -> np.ndarray:
     """Raw z DOF of `lay` under each fastener at xf [m] (fasteners beyond the layer's ends sit
     on its end nodes)."""
@@ -140,4 +154,4 @@ def fastener_nodes(lay: Layer, xf: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["CONTACTS", "contact", "BedParams", "grid", "Layer", "layer", "interface",
-           "foundation", "fastener_nodes"]
+           "foundation", "support_force", "fastener_nodes"]

@@ -27,5 +27,10 @@ class Rigid:
         pass
 
     @staticmethod
+    def monitor_layers(params) -> tuple:
+        """Only the rail (the fasteners sit on the rigid ground)."""
+        return ()
+
+    @staticmethod
     def build(ctx: Context) -> Support:
         return Support(below=np.full(ctx.fasteners.size, -1))

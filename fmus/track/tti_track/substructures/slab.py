@@ -17,7 +17,7 @@ import numpy as np
 from ..beam import beam_stiffness, line_matrix
 from ..params import FastenerParams
 from ..schema import non_negative, param, positive, problem
-from .base import Context, Support, beam_elements, beam_probe
+from .base import Context, Support, beam_elements, beam_probe, spring_force
 
 
 @dataclass
@@ -72,6 +72,11 @@ class Slab:
     @staticmethod
     def check(section, problems) -> None:
         section.params.check(section.fastener, f"section[{section.index}]", problems)
+
+    @staticmethod
+    def monitor_layers(params) -> tuple:
+        """slab, base and the Winkler subgrade (its surface moves with the base)."""
+        return ("slab", "base", "subgrade")
 
     @staticmethod
     def build(ctx: Context) -> Support:
@@ -129,5 +134,18 @@ class Slab:
             el_le.append(le)
             el_dofs.append(sel)
         el_x0, el_le, el_dofs = map(np.concatenate, (el_x0, el_le, el_dofs))
+
+        def slab_at(x, depth=0.0):
+            return beam_probe(el_x0, el_le, el_dofs, x)
+
+        def base_at(x, depth=0.0):
+            return beam_probe(base_x[:-1], le_base, base_el, x)
+
+        def subgrade_force(x, depth=0.0):  # N/m: the subgrade springs under the base
+            return spring_force(base_at(x), None, sl.subgrade_stiffness, sl.subgrade_damping)
+
         return Support(below=under,
-                       probes={"layer": lambda x, depth: beam_probe(el_x0, el_le, el_dofs, x)})
+                       probes={"layer": slab_at, "base": base_at, "subgrade": base_at,
+                               "slab.F": lambda x, depth: spring_force(
+                                   slab_at(x), base_at(x), sl.mortar_stiffness, sl.mortar_damping),
+                               "base.F": subgrade_force, "subgrade.F": subgrade_force})

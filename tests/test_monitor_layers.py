@@ -254,8 +254,8 @@ def test_continuum_layers_are_top_surfaces_and_their_tractions():
     """Default continuum stack: slab = the top of the track bed, base = the top of the support
     layer, subgrade = the top of the surface layer (the subgrade surface); F = -sigma_zz x width
     just below the layer. Integrated along x the tractions on each horizontal cut carry the
-    wheel's load: equilibrium holds for the nodal forces exactly, the recovered element-edge
-    stresses to the mesh's accuracy (measured below 1 % on the default mesh)."""
+    fasteners' load (measured to 4e-13 on the default mesh: the QM6 edge stresses integrate to
+    the element's resultant; 1e-9 leaves room for round-off only)."""
     L = 39.0
     m = model("continuum", L)
     m.static_solve(np.array([L / 2]), np.array([P]))
@@ -263,7 +263,7 @@ def test_continuum_layers_are_top_surfaces_and_their_tractions():
     grid = np.unique(np.concatenate([[0.0, L], m.x_fasteners]))
     grid = np.unique(np.concatenate([grid, 0.5 * (grid[1:] + grid[:-1])]))
     for key in ("slab.F", "base.F", "subgrade.F"):
-        assert integral(m, grid, key) == pytest.approx(fasteners, rel=0.01), key
+        assert integral(m, grid, key) == pytest.approx(fasteners, rel=1e-9), key
     out = m.monitor(np.array([L / 2]), np.array([0.0]))
     assert out["rail.z"][0] > out["slab.z"][0] > 0
     assert out["subgrade.F"][0] == out["base.F"][0] > 0

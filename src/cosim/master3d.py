@@ -184,9 +184,12 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
                                               train_length, "wheelset")
     law = force_law(sc, r0, problems) if speed > 0 else None
     irr = irregularity3d(sc, n, (rear_start, lead_end), r0, warnings, problems)
-    monitors = [f"monitor[{m}].{s}.rail.{q}" for m in range(1, len(track["monitors"]) + 1)
-                for s in ("left", "right") for q in ("z", "y", "roll")
-                if tfmu and _has(tfmu, f"monitor[{m}].{s}.rail.{q}")]
+    # a point: each rail's z, y and roll; a point with a layer: that layer's z, v, a, F per rail
+    wanted = [[f"{mon['layer']}.{q}" for q in ("z", "v", "a", "F")] if mon.get("layer")
+              else [f"rail.{q}" for q in ("z", "y", "roll")] for mon in track["monitors"]]
+    monitors = [f"monitor[{m}].{s}.{q}" for m, qs in enumerate(wanted, 1)
+                for s in ("left", "right") for q in qs
+                if tfmu and _has(tfmu, f"monitor[{m}].{s}.{q}")]
     if problems:
         raise ScenarioError(problems + [f"(warning) {w}" for w in warnings], sc.source)
     scheme = sim["scheme"]

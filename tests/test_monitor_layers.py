@@ -348,3 +348,40 @@ def test_layer_channels_and_units():
     assert [unit(f"monitor[2].base.{q}") for q in "zvaF"] == ["m", "m/s", "m/s2", "N/m"]
     assert unit("monitor[3].rail.F") == unit("monitor[1].fastener.F") == "N"
     assert unit("monitor[1].girder.F") == "N"
+
+
+def test_layer_monitors_through_the_fmu(tmp_path):
+    """Through the master and the built track FMU: a layer monitor records exactly its four
+    channels with their units, the FMU's variables carry the units in their descriptions, and
+    at the end of a short run the channels equal the model's own monitor at the same state
+    (the FMU reads the same plan: same numbers, to the recorder's float64)."""
+    from fmpy import read_model_description
+
+    from cosim.master import prepare, run_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nend_time = 0.002\n[train]\nx_start = 97.0\n[track]\n"
+                    "monitors = [100.0, {x = 100.0, layer = \"slab\"}, {x = 100.0, layer = \"base\"},"
+                    " {x = 100.0, layer = \"subgrade\"}, {x = 100.0, layer = \"rail\"}]\n")
+    plan = prepare(path)
+    out = run_scenario(plan, tmp_path / "out", write=False)
+    rec = out.recorder
+    names = [n for n in rec.names if n.startswith("monitor[")]
+    assert names == ["monitor[1].rail.z", "monitor[1].rail.v", "monitor[1].rail.a",
+                     "monitor[1].slab.z", "monitor[1].slab.a", "monitor[1].fastener.F"] + [
+        f"monitor[{k}].{layer}.{q}" for k, layer in ((2, "slab"), (3, "base"), (4, "subgrade"),
+                                                     (5, "rail")) for q in "zvaF"]
+    units = dict(zip(rec.names, rec.units))
+    assert units["monitor[3].base.F"] == "N/m" and units["monitor[5].rail.F"] == "N"
+    assert units["monitor[2].slab.a"] == "m/s2"
+    # the same point: the slab layer's z is the plain form's slab.z, rail.F its fastener.F
+    np.testing.assert_array_equal(rec.channel("monitor[2].slab.z"), rec.channel("monitor[1].slab.z"))
+    np.testing.assert_array_equal(rec.channel("monitor[5].rail.F"), rec.channel("monitor[1].fastener.F"))
+    # 3 m ahead of the first wheel the stiff base lifts (its bowl turns negative beyond
+    # 3 pi / (4 beta) = 2.6 m, beta = (k / 4 EI)^(1/4) = 0.91 /m): a pull on the bonded subgrade
+    assert np.all(rec.channel("monitor[3].base.F") < 0) and np.all(rec.channel("monitor[3].base.z") < 0)
+    md = read_model_description(str(plan.track_fmu))
+    var = {v.name: v for v in md.modelVariables}
+    assert var["monitor[1].base.F"].unit == "N/m"
+    assert var["monitor[1].girder.F"].unit == "N"
+    assert var["monitor[1].subgrade.a"].unit == "m/s2"

@@ -24,7 +24,9 @@ so their layer stacks must meet at equal depths (`check_pair`).
 Damping: Rayleigh C_e = alpha M_e + beta K_e per element, from each layer's damping ratio at two
 frequencies or its alpha and beta. Monitors: "layer" = u_z of the top surface; "stress" = the
 stresses [sxx, szz, sxz, syy] at (x, depth) of the element holding the point, incompatible modes
-recovered (an element row boundary belongs to the element below it). `fields["stress"]`: nodes,
+recovered (an element row boundary belongs to the element below it); the monitor layers (see
+`monitor_tops`): base and subgrade = u_z of a layer's top nodes, <layer>.F = -sigma_zz x width
+just below the layer [N/m]. `fields["stress"]`: nodes,
 elements and centroid stresses with von Mises, for contour plots.
 """
 from __future__ import annotations

@@ -153,10 +153,10 @@ class MonitorPlan:
         r = {name: val[i] for i, name in enumerate(ROWS)}
         sxx, szz, sxz, syy = (r[k][:, 0] for k in ("sxx", "szz", "sxz", "syy"))
         force = {name: r[name + "_k"][:, 0] + r[name + "_c"][:, 1] for name in FORCE_LAYERS}
-        for j, name, i, scale in self._tensionless:  # k (d - gap) + c (v_a - v_b), 0 while open
-            closed = not bool(open_[i])
-            d = act.compression(X[0])[i] - act.gap[i]
-            force[name][j] = scale * (act.k[i] * d + act.c[i] * act.compression(X[1])[i]) if closed else 0.0
+        if self._tensionless:  # k (d - gap) + c (v_a - v_b) while closed, 0 while open
+            d, rate = act.compression(X[0]) - act.gap, act.compression(X[1])
+            for j, name, i, scale in self._tensionless:
+                force[name][j] = 0.0 if open_[i] else scale * (act.k[i] * d[i] + act.c[i] * rate[i])
         fastener = r["fastener_k"][:, 0] + r["fastener_c"][:, 1]
         out = {
             "rail.z": r["rail"][:, 0], "rail.v": r["rail"][:, 1], "rail.a": r["rail"][:, 2],

@@ -352,8 +352,8 @@ def _monitor_layers(c, where) -> None:
         if m.get("layer") is None:
             continue
         index, kind, table = where(m["x"])
-        if kind is None:
-            continue  # off the track: reported by the consistency check
+        if kind not in KIND_LAYERS:
+            continue  # off the track or an unknown kind: reported by their own checks
         has = kind_layers(kind, table)
         if m["layer"] not in has:
             at = f"section[{index}] ({kind})" if index is not None else f"preset {kind!r}"
@@ -361,8 +361,8 @@ def _monitor_layers(c, where) -> None:
             c.report.bad(f"{c.path}.monitors[{i}].layer", m["layer"], f"at x = {m['x']:g} m the "
                          f"track is {at}, which has the layers {', '.join(has)}; "
                          f"{m['layer']!r} is a layer of {', '.join(kinds)}"
-                         + (" (a continuum's: of its stack)" if kind in ("continuum", "transition")
-                            else ""))
+                         + (" (a continuum: if its layer stack has it, docs/structures.md)"
+                            if kind in ("continuum", "transition") else ""))
 
 
 def _wheelrail(c) -> None:

@@ -136,7 +136,7 @@ MONITOR = Either((Number("m"), Table([
         "section: its stresses are recorded too"),
     Key("layer", Choice(("rail", "slab", "base", "subgrade", "girder")), None, "", "record this "
         "layer's z, v, a and the force in the springs below it (docs/structures.md)"),
-])), "must be a position x [m] or a table {x = ..., depth = ..., layer = ...}",
+])), "must be a position x [m] or a table {x = ..., depth = ...} or {x = ..., layer = ...}",
     name="a number or a table")
 WINDOW = Table([
     Key("length", Number("m", (positive,)), REQUIRED, "m", "window length: at least the "

@@ -348,6 +348,12 @@ def test_layer_channels_and_units():
     assert [unit(f"monitor[2].base.{q}") for q in "zvaF"] == ["m", "m/s", "m/s2", "N/m"]
     assert unit("monitor[3].rail.F") == unit("monitor[1].fastener.F") == "N"
     assert unit("monitor[1].girder.F") == "N"
+    from cosim.system3d import Recorder3D  # two rails: monitor[k].left|right.<quantity>
+
+    unit3d = Recorder3D._monitor_unit
+    assert [unit3d(f"monitor[2].left.{q}") for q in ("rail.z", "rail.y", "rail.roll", "base.z",
+                                                      "base.v", "base.a", "base.F", "girder.F")] \
+        == ["m", "m", "rad", "m", "m/s", "m/s2", "N/m", "N"]
 
 
 def test_layer_monitors_through_the_fmu(tmp_path):

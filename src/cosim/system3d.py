@@ -343,7 +343,10 @@ class Recorder3D(Recorder):
 
     @staticmethod
     def _monitor_unit(name: str) -> str:
-        return "m" if name.endswith((".y", ".z")) else "rad" if name.endswith("roll") else ""
+        """rail.y [m], rail.roll [rad]; the vertical quantities (a layer's too) as in 2D."""
+        if name.endswith(".y"):
+            return "m"
+        return "rad" if name.endswith("roll") else Recorder._monitor_unit(name)
 
     def _car_labels(self):
         return [(c.name, i) for c in self.system.cars for i in range(1, len(c.wheelsets) + 1)]

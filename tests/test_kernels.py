@@ -5,9 +5,14 @@ sums of four terms in another sequence, superposition over the rows where K_eff^
 1e-20 of its peak), so they agree with numpy to round-off: 1e-12 relative on one solve or
 step (a few hundred operations per entry at 1.1e-16 each), 1e-9 after hundreds of coupled
 steps (round-off carried along by the time integration, not amplified: the schemes are stable).
+Each comparison is relative to the scale of the whole field it belongs to (all free
+displacements, all compliances, all rail velocities, ...), never to one column's own maximum: a
+column that is round-off itself (a compliance between distant wheels, ~1e-25 m/N where the
+field is ~1e-9 m/N) has a last digit that depends on which BLAS kernel the CPU selects.
 """
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -68,8 +73,8 @@ def _drive(model, n_steps, x0=50.0, speed=97.2):
         model.step(x, Fk, 1e-4)
         z, v = model.rail_response(x)
         assert np.abs(z_free + C @ Fk - z).max() <= 1e-12 * np.abs(z).max()  # exact prediction
-        out.append(np.concatenate([z_free, C.ravel(), z, v, model.u[::37]]))
-    return np.array(out)
+        out.append([z_free, C.ravel(), z, v, model.u[::37]])
+    return [np.array(field) for field in zip(*out)]  # per field: steps x columns
 
 
 @needs_c
@@ -79,8 +84,9 @@ def test_track_steps_equal_the_numpy_path(track):
     name = track.pop("name")
     a = _drive(TrackModel(preset(name, **track)), 300)
     b = _drive(TrackModel(preset(name, **track), compiled=False), 300)
-    scale = np.abs(b).max(0)
-    assert np.all(np.abs(a - b) <= 1e-9 * np.where(scale > 0, scale, 1.0))
+    for name, fa, fb in zip(("z_free", "C", "z", "v", "u"), a, b):
+        # 1e-9 of the field's peak (module docstring: round-off over 300 coupled steps)
+        assert np.abs(fa - fb).max() <= 1e-9 * np.abs(fb).max(), name
 
 
 def test_a_compiler_that_fails_gives_one_warning_and_the_numpy_path(tmp_path, monkeypatch, capfd):
@@ -137,8 +143,14 @@ def test_co_simulation_with_and_without_kernels_agrees_to_round_off(tmp_path):
     assert rows.shape == ref.shape
     forces = [i for i, n in enumerate(out.recorder.names) if n.endswith("].F") and "wheel" in n]
     assert np.abs(rows[:, forces] - ref[:, forces]).max() <= 1e-6
-    scale = np.nanmax(np.abs(ref), axis=0)
-    assert np.all(np.nanmax(np.abs(rows - ref), axis=0) <= 1e-9 * np.where(scale > 0, scale, 1))
+    # per field (the channel name without its indices: every wheel's z, every monitor's slab.z)
+    fields: dict[str, list[int]] = {}
+    for i, n in enumerate(out.recorder.names):
+        fields.setdefault(re.sub(r"\[\d+\]", "[]", n), []).append(i)
+    for name, cols in fields.items():
+        scale = np.nanmax(np.abs(ref[:, cols]))
+        err = np.nanmax(np.abs(rows[:, cols] - ref[:, cols]))
+        assert err <= 1e-9 * (scale if scale > 0 else 1.0), (name, err, scale)
 
 
 def test_zhai_step_equals_the_numpy_path_and_survives_copies():

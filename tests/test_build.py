@@ -1,8 +1,14 @@
 """`cosim build`: cached builds keyed by sources, options and tools; rebuild when they change."""
 from __future__ import annotations
 
+import errno
+import re
+
+import pytest
+
 from cosim.build import FMUSource, build_fmu
 from cosim.cli import main
+from cosim.errors import FMUError
 
 
 def test_cached_build_is_reused(track_fmu):
@@ -60,3 +66,38 @@ def test_two_slot_counts_in_one_process(track_fmu):
             results[n] = s.get_real([f"contact[{n}].z"])[0]
     # the same load on the same track in the last slot of either build: same static deflection
     assert results[40] == results[32] > 0
+
+
+def test_cli_build_into_a_relative_directory(tmp_path, monkeypatch, capsys):
+    """`cosim build NAME -o RELATIVE`: the pythonfmu subprocess runs in the build folder, so a
+    relative folder once resolved inside it (FileNotFoundError on tti_build_options.json)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["build", "contact", "-o", "fmus_out"]) == 0
+    captured = capsys.readouterr()
+    fmu = tmp_path / "fmus_out" / "contact" / "TtiContact.fmu"
+    assert fmu.is_file() and f"contact: {fmu}" in captured.out
+    # the build announces itself and its time on stderr (a cold track build takes ~20 s)
+    assert "building the contact FMU" in captured.err
+    assert re.search(r"built the contact FMU in \d+ s", captured.err)
+    assert main(["build", "contact", "-o", "fmus_out"]) == 0  # up to date: silent
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("error", [OSError(errno.EROFS, "Read-only file system"),
+                                   PermissionError(errno.EACCES, "Permission denied")])
+def test_build_into_a_folder_that_cannot_be_written_is_a_clean_error(tmp_path, monkeypatch, capsys,
+                                                                     error):
+    """Tests run as root: a read-only file system is simulated by mkdir raising its OSError."""
+    import pathlib
+
+    def refuse(self, *args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", refuse)
+    target = tmp_path / "ro"
+    assert main(["build", "contact", "-o", str(target), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot write the contact FMU into {target / 'contact'}" in err
+    assert error.strerror in err and "Traceback" not in err
+    with pytest.raises(FMUError, match="choose a writable folder"):
+        build_fmu("contact", target, force=True, progress=False)

@@ -9,12 +9,14 @@ imports the facade by module name, which must not leak into the master's interpr
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import shutil
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,6 +98,8 @@ def _postprocess_digest() -> str:
     return hashlib.sha256((Path(__file__).parent / "modeldescription.py").read_bytes()).hexdigest()
 
 
+_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT)
+
 _BUILD_SNIPPET = """
 import json, sys
 from pythonfmu.builder import FmuBuilder
@@ -105,20 +109,42 @@ FmuBuilder.build_FMU(a["script"], dest=a["dest"], project_files=a["files"],
 """
 
 
-def build_fmu(name: str, out_dir: Path | None = None, *, force: bool = False, **options) -> Path:
-    """Build FMU `name` (track|vehicle|contact) and return the path of the `.fmu` file.
+def build_fmu(name: str, out_dir: Path | None = None, *, force: bool = False, progress: bool = True,
+              **options) -> Path:
+    """Build FMU `name` (one of FMU_NAMES) and return the path of the `.fmu` file.
 
     `options` override DEFAULT_OPTIONS (e.g. `n_contacts=64` for the track). With `out_dir`
-    the FMU is written there; otherwise into the cache, keyed by the source hash.
+    the FMU is written there; otherwise into the cache, keyed by the source hash. A build that
+    runs (not cached) says so on stderr with its time unless `progress` is false: a cold build
+    takes tens of seconds per FMU. A folder that cannot be written is an FMUError naming it.
     """
     src = FMUSource.of(name)
     opts = {**DEFAULT_OPTIONS[name], **options}
     key = src.digest(opts)
-    target_dir = Path(out_dir) if out_dir else default_cache_dir() / "fmus" / name / key
+    # absolute: the pythonfmu subprocess runs in the build folder, a relative path would nest
+    target_dir = Path(out_dir).resolve() if out_dir else default_cache_dir().resolve() / "fmus" / name / key
     stamp = target_dir / f".{name}.key"
     existing = list(target_dir.glob("*.fmu")) if target_dir.is_dir() else []
     if not force and stamp.is_file() and stamp.read_text() == key and len(existing) == 1:
         return existing[0]
+    if progress:
+        print(f"cosim: building the {name} FMU into {target_dir} ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    try:
+        final = _build(name, src, opts, key, target_dir, existing)
+    except OSError as e:
+        if e.errno not in _NOT_WRITABLE:
+            raise
+        raise FMUError(f"cannot write the {name} FMU into {target_dir}: {e.strerror or e} "
+                       f"(choose a writable folder: `cosim build -o DIR`, or set COSIM_CACHE)") from None
+    if progress:
+        print(f"cosim: built the {name} FMU in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
+              flush=True)
+    return final
+
+
+def _build(name: str, src: FMUSource, opts: dict, key: str, target_dir: Path, existing: list[Path]) -> Path:
+    """The build proper: pythonfmu in a subprocess, post-processing, the cache stamp."""
     target_dir.mkdir(parents=True, exist_ok=True)
     tmp = target_dir / f".build-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -149,5 +175,5 @@ def build_fmu(name: str, out_dir: Path | None = None, *, force: bool = False, **
         old.unlink()
     built[0].replace(final)
     shutil.rmtree(tmp, ignore_errors=True)
-    stamp.write_text(key)
+    (target_dir / f".{name}.key").write_text(key)
     return final

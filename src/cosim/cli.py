@@ -1,4 +1,5 @@
-"""Command line: `cosim build`, `run`, `validate`, `sweep`, `check`, `export`."""
+"""Train-track interaction dynamics as FMI co-simulation: `cosim run`, `validate`, `build`, `sweep`,
+`check`, `export`."""
 from __future__ import annotations
 
 import argparse
@@ -161,48 +162,113 @@ def _add_sweep_parser(sub) -> None:
     w.set_defaults(func=_cmd_sweep)
 
 
-def make_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cosim", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("build", help="build the FMUs (cached; rebuilt when sources change)")
-    b.add_argument("fmus", nargs="*", help="track, vehicle, contact, vehicle3d and/or track3d (default: all)")
-    b.add_argument("-o", "--output", help="write the FMUs here instead of the cache")
-    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+_EPILOG = """examples:
+  cosim run                                  the embedded default scenario into results/
+  cosim run examples/ride_comfort.toml       ride comfort (Sperling, EN 12299, ISO 2631)
+  cosim validate my.toml --set train.speed=83.3
+  cosim build                                build (or reuse) every FMU in the cache
+  cosim export osp -o osp_out && python -m cosim.osp osp_out
+
+`cosim COMMAND --help` describes a command's options; docs/scenario.md lists every scenario key."""
+
+
+def _add_build_parser(sub) -> None:
+    b = sub.add_parser("build", help="build the FMUs (cached; rebuilt when their sources change)",
+                       description="Build the FMUs with pythonfmu (tens of seconds each when cold; "
+                       "then reused from the cache $COSIM_CACHE, else $XDG_CACHE_HOME/tti-cosim, "
+                       "else ~/.cache/tti-cosim). Prints one line per FMU: name and path.")
+    b.add_argument("fmus", nargs="*", metavar="NAME",
+                   help="track, vehicle, contact, vehicle3d and/or track3d (default: all five)")
+    b.add_argument("-o", "--output", metavar="DIR",
+                   help="write each FMU into DIR/NAME/ instead of the cache (relative to the "
+                        "current folder; created if missing)")
+    b.add_argument("--force", action="store_true", help="rebuild even if the cached FMU is up to date")
     b.set_defaults(func=_cmd_build)
-    r = sub.add_parser("run", help="run a scenario (default: the embedded default scenario)")
-    r.add_argument("scenario", nargs="?", help="scenario TOML file")
-    r.add_argument("-o", "--output", help="results directory (default: output.directory)")
-    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _add_run_parser(sub) -> None:
+    r = sub.add_parser("run", help="run a scenario (default: the embedded default scenario)",
+                       description="Run a scenario and write timeseries.csv, timeseries.h5, "
+                       "summary.json and plots/ into the results folder. Exit status 0 when "
+                       "done, 2 for a bad scenario, 3 when the run stopped early (the results up "
+                       "to then are written).")
+    r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default: "
+                   "one CRH3-type car at 350 km/h over 200 m of slab track)")
+    r.add_argument("-o", "--output", metavar="DIR",
+                   help="results folder (default: the scenario's output.directory, 'results')")
+    r.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress (a bar on a terminal, a line every 10 %% otherwise)")
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                   help="override a scenario key, e.g. --set simulation.scheme=lagged or "
-                   "--set irregularity.random[0].seed=3 (0-based; merged into tables; repeatable)")
+                   help="override a scenario key with a TOML value, SI units, e.g. --set "
+                        "simulation.dt=2.5e-5 (s) or --set irregularity.random[0].seed=3 "
+                        "(0-based; merged into tables; repeatable)")
     r.add_argument("--resume", action="store_true",
                    help="continue from the checkpoint in the output folder (output.checkpoint_every,"
                         " or written when a run is stopped by SIGINT/SIGTERM)")
     r.set_defaults(func=_cmd_run)
-    v = sub.add_parser("validate", help="check a scenario without running it")
-    v.add_argument("scenario", nargs="?", help="scenario TOML file")
+
+
+def _add_validate_parser(sub) -> None:
+    v = sub.add_parser("validate", help="check a scenario without running it",
+                       description="Check a scenario: every problem is listed with its key path, "
+                       "value and rule (exit status 2), else one line with wheels and steps (0).")
+    v.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default)")
     v.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                   help="override a scenario key (as for run)")
+                   help="override a scenario key (as for run; repeatable)")
     v.set_defaults(func=_cmd_validate)
-    _add_sweep_parser(sub)
-    c = sub.add_parser("check", help="does an FMU honour a vehicle or track interface contract (2D or 3D)?")
-    c.add_argument("fmu", help="FMU file")
+
+
+def _add_check_parser(sub) -> None:
+    c = sub.add_parser("check", help="does an FMU honour a vehicle or track interface contract (2D or 3D)?",
+                       description="Check an FMU against the interface contract of a role "
+                       "(docs/interface.md): names, causality, units, capabilities. Exit status "
+                       "0 when it conforms, 1 with the list of problems.")
+    c.add_argument("fmu", help="the .fmu file to check")
     c.add_argument("--role", choices=("vehicle", "track", "vehicle3d", "track3d"), required=True,
                    help="the contract: vehicle, track (2D, v1) or vehicle3d, track3d (3D, v2)")
     c.add_argument("--map", action="append", metavar="CONTRACT=NAME",
                    help="name map, e.g. 'wheel[{i}].F=F_contact_{i}' (repeatable)")
     c.set_defaults(func=_cmd_check)
-    e = sub.add_parser("export", help="export a scenario for another co-simulation tool")
+
+
+def _add_export_parser(sub) -> None:
+    e = sub.add_parser("export", help="export a scenario for another co-simulation tool",
+                       description="Write OspSystemStructure.xml, the FMUs (vehicle, track, one "
+                       "Hertz contact FMU per car), the irregularity table and export.json into "
+                       "DIR; run it with `python -m cosim.osp DIR`. libcosim's fixed-step "
+                       "exchange is explicit: the export uses the scenario's step when it is "
+                       "stable there, else the largest stable step (halvings of it), and says so.")
     e.add_argument("format", choices=("osp",), help="osp: OspSystemStructure.xml for OSP libcosim")
     e.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default)")
-    e.add_argument("-o", "--output", required=True, help="directory to write (FMUs are copied into it)")
+    e.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder to write (created; the FMUs are copied into it)")
+    e.add_argument("--dt", type=float, metavar="SECONDS",
+                   help="libcosim's step [s] (default: the scenario's simulation.dt if stable in "
+                        "libcosim, else the largest stable halving of it); refused above the "
+                        "stable step")
     e.set_defaults(func=_cmd_export)
+
+
+def make_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = argparse.ArgumentParser(prog="cosim", description=__doc__, epilog=_EPILOG,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the package version and exit")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (_add_run_parser, _add_validate_parser, _add_build_parser, _add_sweep_parser,
+                _add_check_parser, _add_export_parser):
+        add(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = make_parser().parse_args(argv)
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # `cosim` alone: the help, as `cosim --help` (exit status 0)
+        parser.print_help()
+        return 0
     try:
         return args.func(args)
     except CosimError as e:

@@ -629,17 +629,17 @@ def run_facts(plan, rec, scheme, wall: float, static: bool, error) -> dict:
 
 
 def _progress(n_steps: int, dt: float):
-    from tqdm.auto import tqdm  # a widget in notebooks, text in a terminal
+    from .progress import progress_bar  # a bar on a terminal or in a notebook, lines otherwise
 
-    bar = tqdm(total=n_steps, unit="step", dynamic_ncols=True, mininterval=0.5)
+    bar = progress_bar(n_steps, "step")
     t_start = _time.perf_counter()
 
     def update_to(n):
         if n % 200 and n != n_steps:
             return  # progress bars are costly: refresh every 200 steps
-        bar.update(n - bar.n)
         wall = _time.perf_counter() - t_start
         bar.set_postfix_str(f"t={n * dt:.3f} s, RTF={n * dt / wall:.2g}" if wall > 0 else "")
+        bar.update(n - bar.n)
 
     bar.update_to = update_to
     return bar

@@ -243,3 +243,86 @@ def test_cli_export(tmp_path, capsys):
     scenario.write_text(CASE.format(dt=2.5e-5) + "[[irregularity.wheel_flat]]\nwheel = 1\nlength = 0.05\n")
     assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "bad")]) == 2
     assert "wheel defects" in capsys.readouterr().err
+
+
+def test_cli_export_of_an_unstable_step_writes_the_stable_one_and_libcosim_stays_physical(
+        tmp_path, capsys):
+    """The README's route with the project's usual dt = 1e-4 s (which rings in libcosim to
+    42 678 kN over the default scenario): the export writes dt/4 = 2.5e-5 s and says so, and
+    libcosim's peak force is that of `cosim run` (exact scheme, 1e-4 s) within 3 %: libcosim's
+    first-order coupling error at 2.5e-5 s (3.8 % at worst in the case above, observed 0.12 %
+    on this stretch's peak)."""
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(CASE.format(dt=1e-4))
+    assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert "libcosim step 2.5e-05 s: simulation.dt = 0.0001 s rings" in err
+    manifest = __import__("json").loads((tmp_path / "out" / "export.json").read_text())
+    assert manifest["dt_ns"] == 25_000 and manifest["n_steps"] == 1200
+    lib = run_libcosim(tmp_path / "out", tmp_path)
+    lib_peak = max(lib[f"contact1.wheel[{i}].F"].max() for i in range(1, 5))
+    ref = wheel_forces(run_scenario(prepare(scenario), tmp_path / "run", write=False).recorder)
+    assert abs(lib_peak / ref.max() - 1) < 0.03, (lib_peak, ref.max())
+    assert min(lib[f"contact1.wheel[{i}].F"].min() for i in range(1, 5)) > 0  # no ringing
+
+
+def test_export_refuses_a_step_above_the_stable_one_naming_it(tmp_path, capsys):
+    from cosim.osp import STABLE_DT, stable_step
+
+    assert stable_step(1e-4) == 2.5e-5 and stable_step(6e-5) == 2e-5 and stable_step(1e-5) == 1e-5
+    assert STABLE_DT == 2.5e-5
+    msg = _export_problem(tmp_path, "", simulation={"dt": 5e-5})
+    assert "simulation.dt = 5e-05 s: libcosim's explicit exchange rings above 2.5e-05 s" in msg
+    assert "use simulation.dt = 2.5e-05" in msg
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(CASE.format(dt=1e-4))
+    assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "o"), "--dt", "5e-5"]) == 2
+    assert "--dt 5e-05: libcosim's explicit exchange rings above 2.5e-05 s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("error", [OSError(30, "Read-only file system"),  # EROFS
+                                   PermissionError(13, "Permission denied")])
+def test_export_into_a_folder_that_cannot_be_written_is_a_clean_error(tmp_path, monkeypatch,
+                                                                      capsys, error):
+    """Tests run as root: the read-only folder is simulated by mkdir raising its OSError."""
+    import pathlib
+
+    from cosim.build import build_fmu
+
+    build_fmu("contact", n_wheels=4)  # cached before the file system turns read-only
+    prepare(None)  # (and the FMUs of the default scenario)
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(CASE.format(dt=2.5e-5))
+
+    def refuse(self, *args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", refuse)
+    assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "ro")]) == 2
+    err = capsys.readouterr().err
+    assert f"export folder {tmp_path / 'ro'}: not writable ({error.strerror})" in err
+    assert "Traceback" not in err
+
+
+def test_libcosim_runner_on_a_missing_or_garbage_export_is_a_clean_error(tmp_path, capsys):
+    from cosim import osp
+
+    def problem(path) -> str:
+        assert osp.main([str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("cosim.osp: error: ") and "Traceback" not in err
+        return err
+
+    assert "no such folder" in problem(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    assert "not an OSP export, export.json and OspSystemStructure.xml missing" in problem(tmp_path / "empty")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "export.json").write_text("{")
+    (bad / "OspSystemStructure.xml").write_text("<x")
+    assert "export.json: unreadable" in problem(bad)
+    (bad / "export.json").write_text('{"n_steps": "many"}')
+    assert "not the manifest of an OSP export" in problem(bad)
+    (bad / "export.json").write_text('{"n_steps": 3, "dt_ns": 25000, "track": "track", "cars": '
+                                     '[{"vehicle": "car1", "contact": "contact1", "track_slots": [1]}]}')
+    assert "libcosim refused" in problem(bad)  # the XML is no system structure

@@ -121,17 +121,24 @@ def _cmd_check(args) -> int:
 
 def _cmd_export(args) -> int:
     from .master import prepare
-    from .osp import export_osp
+    from .osp import STABLE_DT, export_osp, stable_step
 
     plan = prepare(args.scenario)
+    dt = plan.scenario["simulation"]["dt"]
+    step = args.dt if args.dt is not None else stable_step(dt)
+    if args.dt is not None and args.dt > STABLE_DT:
+        raise CosimError(f"--dt {args.dt:g}: libcosim's explicit exchange rings above {STABLE_DT:g} s "
+                         f"(docs/fmi-tools.md); use --dt {stable_step(args.dt):g} or less")
+    if step != dt:
+        if args.dt is None:
+            print(f"cosim: libcosim step {step:g} s: simulation.dt = {dt:g} s rings in libcosim's "
+                  f"explicit exchange (stable up to {STABLE_DT:g} s, docs/fmi-tools.md)",
+                  file=sys.stderr)
+        plan = prepare(args.scenario, {"simulation": {"dt": step}})
     path = export_osp(plan, Path(args.output))
     print(f"{plan.scenario.source}: exported for OSP libcosim ({plan.n_steps} steps of "
           f"{plan.scenario['simulation']['dt']:g} s) -> {path}")
     print(f"run it with libcosim: python -m cosim.osp {args.output}  (needs `pip install libcosimpy`)")
-    if plan.scenario["simulation"]["dt"] > 2.5e-5:
-        print(f"cosim: warning: simulation.dt = {plan.scenario['simulation']['dt']:g} s: libcosim's "
-              "fixed-step exchange was seen to ring on slab track above 2.5e-5 s "
-              "(docs/fmi-tools.md); consider simulation.dt = 2.5e-5", file=sys.stderr)
     return 0
 
 

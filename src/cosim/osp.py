@@ -33,6 +33,7 @@ t_n-1: the project's `lagged` scheme with one more step of delay (see docs/fmi-t
 """
 from __future__ import annotations
 
+import errno
 import json
 import shutil
 import xml.etree.ElementTree as ET
@@ -48,6 +49,23 @@ STRUCTURE_FILE = "OspSystemStructure.xml"
 MANIFEST_FILE = "export.json"
 IRREGULARITY_FILE = "irregularity.csv"
 WHEELS_PER_CAR = 4  # the project's vehicle FMU; the contact FMU is built with as many
+STABLE_DT = 2.5e-5
+"""Largest step [s] the export accepts. libcosim's exchange is explicit (two steps of force
+delay) and rings with loss of contact above a limit set by the stiff contact and the track,
+measured with `python -m cosim.osp` over 0.1 s of the default case (CRH3 at 350 km/h, German
+low-interference irregularity and a 0.3 mm weld): slab track stable at 4e-5 s, ringing at
+5e-5 s (1086 kN); ballasted track stable at 3.125e-5 s, ringing at 4e-5 s (313 kN). 2.5e-5 s
+keeps a margin of 1.25 on the weaker of the two (docs/fmi-tools.md)."""
+_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT)
+
+
+def stable_step(dt: float) -> float:
+    """The step [s] for libcosim: dt itself when it is at most STABLE_DT, else dt/k with the
+    smallest integer k that brings it there (so every scenario step is a communication point)."""
+    if dt <= STABLE_DT * (1 + 1e-12):
+        return dt
+    k = int(np.ceil(dt / STABLE_DT * (1 - 1e-12)))
+    return dt / k
 
 
 def export_osp(plan, out_dir, *, dx: float = 1e-3) -> Path:
@@ -60,29 +78,34 @@ def export_osp(plan, out_dir, *, dx: float = 1e-3) -> Path:
     _refuse_unsupported(plan)
     dt_ns = step_in_nanoseconds(plan.scenario["simulation"]["dt"])
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    csv = out / IRREGULARITY_FILE
-    write_irregularity_csv(csv, *tabulate_irregularity(plan, dx))
-    x_table, eta_table = read_irregularity_csv(csv)  # the rounded numbers the contact FMU reads
-    start = static_start(plan, _interp_eta(x_table, eta_table))
-
     from .build import build_fmu
 
-    sources = {"vehicle": plan.vehicle_fmu, "track": plan.track_fmu,
-               "contact": build_fmu("contact", n_wheels=WHEELS_PER_CAR)}
-    copied = {}
-    for role, src in sources.items():
-        target = out / Path(src).name
-        if target.name in (p.name for p in copied.values()):
-            target = out / f"{role}-{Path(src).name}"
-        shutil.copyfile(src, target)
-        copied[role] = target
-    root = system_structure(plan, start, copied, csv.resolve(), dt_ns)
-    ET.indent(root, space="  ")
-    path = out / STRUCTURE_FILE
-    path.write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-    manifest = _manifest(plan, start, dt_ns, x_table, dx)
-    (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2))
+    contact_fmu = build_fmu("contact", n_wheels=WHEELS_PER_CAR)  # (its own error for the cache)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        csv = out / IRREGULARITY_FILE
+        write_irregularity_csv(csv, *tabulate_irregularity(plan, dx))
+        x_table, eta_table = read_irregularity_csv(csv)  # the rounded numbers the contact FMU reads
+        start = static_start(plan, _interp_eta(x_table, eta_table))
+        sources = {"vehicle": plan.vehicle_fmu, "track": plan.track_fmu, "contact": contact_fmu}
+        copied = {}
+        for role, src in sources.items():
+            target = out / Path(src).name
+            if target.name in (p.name for p in copied.values()):
+                target = out / f"{role}-{Path(src).name}"
+            shutil.copyfile(src, target)
+            copied[role] = target
+        root = system_structure(plan, start, copied, csv.resolve(), dt_ns)
+        ET.indent(root, space="  ")
+        path = out / STRUCTURE_FILE
+        path.write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+        manifest = _manifest(plan, start, dt_ns, x_table, dx)
+        (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=2))
+    except OSError as e:
+        if e.errno not in _NOT_WRITABLE:
+            raise
+        raise CosimError(f"export folder {out}: not writable ({e.strerror or e}); choose another "
+                         "with -o") from None
     return path
 
 
@@ -110,6 +133,15 @@ def _refuse_unsupported(plan) -> None:
     if sc["train"]["wheels"] != WHEELS_PER_CAR:
         problems.append(f"train.wheels = {sc['train']['wheels']}: the project's vehicle has "
                         f"{WHEELS_PER_CAR} wheels")
+    dt = sc["simulation"]["dt"]
+    if dt > STABLE_DT * (1 + 1e-12):
+        problems.append(f"simulation.dt = {dt:g} s: libcosim's explicit exchange rings above "
+                        f"{STABLE_DT:g} s (cosim.osp.STABLE_DT); use simulation.dt = "
+                        f"{stable_step(dt):g} (`cosim export osp` chooses it by itself)")
+    try:
+        step_in_nanoseconds(dt)
+    except CosimError as e:
+        problems.append(str(e))
     if problems:
         raise CosimError("cannot export this scenario to OSP libcosim:\n"
                          + "\n".join(f"  - {p}" for p in problems))
@@ -328,10 +360,12 @@ def run_libcosim(export_dir, n_steps: int | None = None) -> tuple[np.ndarray, di
         raise CosimError(f"running in libcosim needs libcosimpy (pip install libcosimpy): {e}") from None
     from .fmufile import _register_exit_hook
 
-    _register_exit_hook()  # pythonfmu's exit-time use-after-free (docs/fmi-tools.md)
     export_dir = Path(export_dir)
-    manifest = json.loads((export_dir / MANIFEST_FILE).read_text())
+    manifest = read_manifest(export_dir)
+    _register_exit_hook()  # pythonfmu's exit-time use-after-free (docs/fmi-tools.md)
     n = manifest["n_steps"] if n_steps is None else int(n_steps)
+    if n < 1:
+        raise CosimError(f"steps = {n}: must be >= 1")
     dt_ns = int(manifest["dt_ns"])
     log_output_level(CosimLogLevel.WARNING)
     try:
@@ -343,8 +377,13 @@ def run_libcosim(export_dir, n_steps: int | None = None) -> tuple[np.ndarray, di
     index = {info.name.decode(): info.index for info in execution.slave_infos()}
     refs = {}
     for sim, var in wheel_channels(manifest):
+        if sim not in index:
+            raise CosimError(f"{export_dir}: export.json names simulator {sim!r}, "
+                             f"{STRUCTURE_FILE} has {', '.join(sorted(index))}")
         names = {v.name.decode(): v.reference for v in execution.slave_variables(index[sim])
                  if v.type == CosimVariableType.REAL.value}
+        if var not in names:
+            raise CosimError(f"{export_dir}: simulator {sim!r} has no real variable {var!r}")
         refs[f"{sim}.{var}"] = (index[sim], names[var])
         observer.start_time_series(index[sim], names[var], CosimVariableType.REAL)
     if not execution.simulate_until(n * dt_ns):
@@ -362,6 +401,32 @@ def run_libcosim(export_dir, n_steps: int | None = None) -> tuple[np.ndarray, di
         time = np.array(t_ns, dtype=np.int64)
     del execution, observer
     return time * 1e-9, series
+
+
+def read_manifest(export_dir: Path) -> dict:
+    """`export.json` of an export folder, checked: CosimError naming the folder and what is
+    missing or malformed (a folder that `cosim export osp` did not write)."""
+    hint = "(write one with `cosim export osp [SCENARIO] -o DIR`)"
+    if not export_dir.is_dir():
+        raise CosimError(f"{export_dir}: no such folder {hint}")
+    missing = [f for f in (MANIFEST_FILE, STRUCTURE_FILE) if not (export_dir / f).is_file()]
+    if missing:
+        raise CosimError(f"{export_dir}: not an OSP export, {' and '.join(missing)} missing {hint}")
+    try:
+        manifest = json.loads((export_dir / MANIFEST_FILE).read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise CosimError(f"{export_dir / MANIFEST_FILE}: unreadable ({e}) {hint}") from None
+    ok = (isinstance(manifest, dict) and all(isinstance(manifest.get(k), int) and manifest[k] > 0
+                                             for k in ("n_steps", "dt_ns"))
+          and isinstance(manifest.get("track"), str) and isinstance(manifest.get("cars"), list)
+          and manifest["cars"]
+          and all(isinstance(c, dict) and isinstance(c.get("vehicle"), str)
+                  and isinstance(c.get("contact"), str) and isinstance(c.get("track_slots"), list)
+                  and all(isinstance(k, int) for k in c["track_slots"]) for c in manifest["cars"]))
+    if not ok:
+        raise CosimError(f"{export_dir / MANIFEST_FILE}: not the manifest of an OSP export (needs "
+                         f"n_steps, dt_ns > 0, track and cars with vehicle, contact, track_slots) {hint}")
+    return manifest
 
 
 def _last_error() -> str:
@@ -396,7 +461,13 @@ def main(argv=None) -> int:
     out = Path(args.output) if args.output else Path(args.directory) / "libcosim.csv"
     names = list(series)
     table = np.column_stack([time] + [series[k] for k in names])
-    np.savetxt(out, table, delimiter=",", header=",".join(["time"] + names), comments="", fmt="%.17g")
+    try:
+        np.savetxt(out, table, delimiter=",", header=",".join(["time"] + names), comments="",
+                   fmt="%.17g")
+    except OSError as e:
+        print(f"cosim.osp: error: {out}: not writable ({e.strerror or e}); choose another with -o",
+              file=sys.stderr)
+        return 2
     forces = np.array([v for k, v in series.items() if k.endswith(".F")])
     print(f"libcosim: {len(time)} steps to t = {time[-1]:.6f} s -> {out}")
     print(f"wheel-rail forces: min {forces.min() / 1e3:.2f} kN, max {forces.max() / 1e3:.2f} kN"

@@ -15,3 +15,29 @@ def test_a_run_writes_every_plot(tmp_path):
     assert names == {"wheel_forces.png", "displacements.png", "carbody.png", "carbody_spectrum.png",
                      "monitors.png", "irregularity.png", "irregularity_psd.png"}
     assert all((tmp_path / "plots" / n).stat().st_size > 10_000 for n in names)
+
+
+def test_a_smooth_track_gets_no_irregularity_plot_and_every_axis_has_its_unit(tmp_path, monkeypatch):
+    """No irregularity: no flat-zero irregularity figure. Every axis of every figure names its
+    unit in brackets ([1] for a dimensionless one)."""
+    import matplotlib.figure
+
+    labels = {}
+    original = matplotlib.figure.Figure.savefig
+
+    def record(fig, *args, **kwargs):
+        labels[args[0].name] = [(a, lab) for ax in fig.axes
+                                for a, lab in (("x", ax.get_xlabel()), ("y", ax.get_ylabel()))]
+        return original(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", record)
+    smooth = {**CASE, "irregularity": {}}
+    r = cosim.run(smooth, out_dir=tmp_path, progress=False)
+    names = {p.name for p in r.files if p.suffix == ".png"}
+    assert "irregularity.png" not in names and "wheel_forces.png" in names
+    assert not (tmp_path / "plots" / "irregularity.png").exists()
+    assert set(labels) == names
+    for name, axes in labels.items():
+        # shared and twin axes label one of them only: every label given names its unit
+        assert all("[" in lab and "]" in lab for _, lab in axes if lab), (name, axes)
+        assert {a for a, lab in axes if lab} == {"x", "y"}, (name, axes)

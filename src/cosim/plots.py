@@ -187,13 +187,25 @@ def _monitors(plt, run, save):
     save(fig, "monitors.png")
 
 
-def _irregularity(plt, run, save):
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+def _irregularity(plt, run, save) -> bool:
+    """The irregularity (rail and wheel defects) at each wheel of the first car that has one;
+    no figure (False) on a perfectly smooth track with round wheels: a flat zero line says
+    nothing."""
     car = run.cars[0]
-    ax.plot(run[f"{car}.wheel[1].x"], run[f"{car}.irregularity[1]"] * 1e3, lw=0.8)
-    ax.set(xlabel="position x [m]", ylabel="irregularity at wheel 1 (down) [mm]")
+    wheels = [i for i in run.wheels(car) if run.has(f"{car}.irregularity[{i}]")
+              and np.any(np.nan_to_num(run[f"{car}.irregularity[{i}]"]) != 0)]
+    if not wheels:
+        return False
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for i in wheels:
+        ax.plot(run[f"{car}.wheel[{i}].x"], run[f"{car}.irregularity[{i}]"] * 1e3, lw=0.8,
+                label=f"wheel {i}")
+    ax.set(xlabel="wheel position x [m]", ylabel="irregularity at the wheel (down) [mm]",
+           title=f"{car}: rail irregularity and wheel defects under each wheel")
+    ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     save(fig, "irregularity.png")
+    return True
 
 
 def _irregularity_psd(plt, plan, save):

@@ -193,3 +193,36 @@ def test_bridge(tmp_path):
     assert abs(z[0]) < 1e-4 and 1e-3 < z.max() < 5e-3
     s = out.summary
     assert s["completed"] and len(s["wheels"]) == 12
+
+
+def test_ride_comfort(capsys):
+    """examples/ride_comfort.toml in full (51 500 steps, ~30 s CPU alone; the cost of this file's
+    transition case): the only example long enough for every comfort index of the summary."""
+    from cosim.cli import _print_studies_summary
+
+    out = run_scenario(prepare(EXAMPLES / "ride_comfort.toml"), None, write=False, progress=False)
+    assert out.error is None
+    points = out.summary["carbody"]["car1"]
+    for name, c in points.items():
+        assert c["duration_s"] >= 10.0, name  # Sperling's minimum (indices.SPERLING_MIN_DURATION)
+        for key in ("sperling_Wz", "Wb_rms_m_s2", "Wk_rms_m_s2", "Cz_max_m_s2"):
+            assert c[key] is not None and c[key] > 0, (name, key)
+        assert c["N_MV_z"] is None  # needs 5 min: a warning says so
+        # the weightings pass at most 1.056 of any component (the peak gain of W_b and of W_k,
+        # 1.055 at 6.1 Hz, of their ISO 2631 transfer functions; the causal digital filters
+        # follow them to 1 % below 100 Hz, test_indices), so neither weighted RMS exceeds
+        # 1.06 x the unweighted RMS
+        assert c["Wb_rms_m_s2"] <= 1.06 * c["rms_m_s2"] and c["Wk_rms_m_s2"] <= 1.06 * c["rms_m_s2"]
+        # the largest 5 s block is at least the RMS over both blocks (10.2 s: 0.2 s beside them)
+        assert c["Cz_max_m_s2"] >= 0.95 * c["Wb_rms_m_s2"]
+    assert any("N_MV needs 60" in w for w in out.summary["warnings"])
+    # a CRH3 at 250 km/h on German low-interference track rides well: Sperling Wz below 2.5
+    # ("good", GB 5599) at the centre, observed 1.73; the car's ends pitch on top of its bounce
+    # (observed 2.28 front, 2.37 rear)
+    assert 1.0 < points["centre"]["sperling_Wz"] < 2.5
+    assert points["front"]["sperling_Wz"] > points["centre"]["sperling_Wz"]
+    assert points["rear"]["sperling_Wz"] > points["centre"]["sperling_Wz"]
+    _print_studies_summary(out.summary)
+    printed = capsys.readouterr().out
+    assert "Sperling Wz 1." in printed and "(ISO 2631-4, EN 12299 C_Cz max" in printed
+    assert "(ISO 2631-1)" in printed

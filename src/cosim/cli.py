@@ -70,7 +70,9 @@ def _print_studies_summary(s: dict) -> None:
         c = points.get("centre", {})
         if c.get("sperling_Wz") is not None or c.get("Wb_rms_m_s2") is not None:
             wz = f"Sperling Wz {c['sperling_Wz']:.2f}, " if c.get("sperling_Wz") is not None else ""
-            print(f"{car} carbody centre: {wz}W_b RMS {c['Wb_rms_m_s2']:.3f} m/s²")
+            print(f"{car} carbody centre: {wz}W_b RMS {c['Wb_rms_m_s2']:.3f} m/s² (ISO 2631-4, "
+                  f"EN 12299 C_Cz max {c['Cz_max_m_s2']:.3f} m/s²), W_k RMS "
+                  f"{c['Wk_rms_m_s2']:.3f} m/s² (ISO 2631-1)")
     for w in s.get("warnings") or []:
         print(f"cosim: warning: {w}", file=sys.stderr)
 

@@ -103,7 +103,7 @@ def run(scenario=None, *, out_dir=None, progress: bool = True, source: str = "<d
         scenario: a scenario TOML path, a dict of tables (as the TOML would give), or None for
             the embedded default scenario.
         out_dir: write timeseries.csv/.h5, summary.json and plots there (None: write nothing).
-        progress: show a progress bar (a widget in notebooks, text in a terminal).
+        progress: show progress (a widget in notebooks, a bar on a terminal, plain lines otherwise).
         source, base_dir: for a dict, its name in messages and the directory its relative
             file names (measured profiles, FMUs) are taken from (default: working directory).
         **overrides: dotted scenario keys, e.g. ``**{"train.speed": 80.0, "simulation.dt": 5e-5}``.

@@ -41,3 +41,12 @@ def test_a_smooth_track_gets_no_irregularity_plot_and_every_axis_has_its_unit(tm
         # shared and twin axes label one of them only: every label given names its unit
         assert all("[" in lab and "]" in lab for _, lab in axes if lab), (name, axes)
         assert {a for a, lab in axes if lab} == {"x", "y"}, (name, axes)
+
+
+def test_layer_monitors_alone_are_plotted(tmp_path):
+    """Monitors at the base and subgrade only (no rail/slab quantity): their own panels, no crash."""
+    case = {**CASE, "track": {"length": 70.0, "monitors": [{"x": 41.0, "layer": "base"},
+                                                          {"x": 42.0, "layer": "subgrade"}]}}
+    r = cosim.run(case, out_dir=tmp_path, progress=False)
+    assert "monitors.png" in {p.name for p in r.files}
+    assert r.summary["monitors"]  # the layer channels are summarized as the others are

@@ -163,8 +163,14 @@ def _carbody(plt, run, save):
 
 MONITOR_LABELS = {"rail.a": "rail acceleration [m/s²]", "slab.a": "slab/sleeper acceleration [m/s²]",
                   "fastener.F": "fastener force [kN]", "rail.z": "rail displacement [mm]",
-                  "slab.z": "slab/sleeper displacement [mm]", "rail.v": "rail velocity [m/s]"}
-MONITOR_SCALE = {"fastener.F": 1e-3, "rail.z": 1e3, "slab.z": 1e3}
+                  "slab.z": "slab/sleeper displacement [mm]", "rail.v": "rail velocity [m/s]",
+                  # layer monitors ({x, layer}): the layers below the slab, and a bridge's girder
+                  "base.a": "base acceleration [m/s²]", "base.z": "base displacement [mm]",
+                  "subgrade.a": "subgrade-surface acceleration [m/s²]",
+                  "subgrade.z": "subgrade-surface displacement [mm]",
+                  "girder.a": "girder acceleration [m/s²]", "girder.z": "girder displacement [mm]"}
+MONITOR_SCALE = {"fastener.F": 1e-3, "rail.z": 1e3, "slab.z": 1e3, "base.z": 1e3, "subgrade.z": 1e3,
+                 "girder.z": 1e3}
 
 
 def _monitors(plt, run, save):
@@ -173,6 +179,8 @@ def _monitors(plt, run, save):
     if not points:
         return
     quantities = [q for q in MONITOR_LABELS if any(run.has(f"{p}.{q}") for p in points)]
+    if not quantities:
+        return
     fig, axes = plt.subplots(len(quantities), 1, figsize=(9, 2.6 * len(quantities)),
                              squeeze=False, sharex=True)
     x = run.x(run.cars[0])

@@ -65,7 +65,7 @@ def test_single_table_and_wheel_lists_are_accepted():
 @pytest.mark.parametrize("spec, problem", [
     # table shape
     ([1, 2], "irregularity = [1, 2]: must be a table"),
-    ({"bumps": []}, "irregularity.bumps: unknown key (known: random, harmonic, dip, welded_joint, joint, measured, measured3d, wheel_flat, out_of_round)"),
+    ({"bumps": []}, "irregularity.bumps: unknown key (known: random, harmonic, dip, welded_joint, joint, measured, measured3d, wheel_flat, out_of_round, roughness, wheel_roughness)"),
     ({"dip": 3}, "irregularity.dip = 3: must be an array of tables ([[irregularity.dip]])"),
     ({"dip": [7]}, "irregularity.dip[0] = 7: must be a table"),
     ({"dip": [{"position": 1, "length": 1, "depth": 1e-3, "width": 2}]},

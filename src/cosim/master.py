@@ -188,6 +188,9 @@ def _probe_track(sc: Scenario, tfmu, problems: list[str], warnings: list[str],
             probe.exit_initialization()
             if probe.has("coupling.exact"):
                 resolved["_exact"] = bool(probe.get_real(["coupling.exact"])[0])
+            rail = [n for n in RAIL_MESH_NAMES if probe.has(n)]  # the roughness's mesh rule
+            if len(rail) == len(RAIL_MESH_NAMES) and not sc["track"]["section"]:
+                resolved["_rail"] = dict(zip(rail, probe.get_real(rail)))
             if sc["track"]["section"] and probe.has("layout.resolved"):
                 text = probe.get_string("layout.resolved")
                 resolved.update(json.loads(text) if text else {})
@@ -195,6 +198,18 @@ def _probe_track(sc: Scenario, tfmu, problems: list[str], warnings: list[str],
         layout = _layout_messages(probe, "problem")
         problems += layout or [f"track.parameters: the track FMU refused them: {e}"]
     warnings += _layout_messages(probe, "warning")
+
+
+RAIL_MESH_NAMES = ("rail.E", "rail.I", "rail.mass", "fastener.spacing")
+
+
+def _rail_mesh(rail: dict | None, elements_per_bay: int | None) -> dict | None:
+    """The rail's element length, fastener spacing [m], EI [N m²] and mass [kg/m] (one preset)."""
+    if not rail or not elements_per_bay:
+        return None
+    spacing = rail["fastener.spacing"]
+    return {"element": spacing / elements_per_bay, "spacing": spacing,
+            "EI": rail["rail.E"] * rail["rail.I"], "mass": rail["rail.mass"]}
 
 
 _LAYOUT_LOG = "track layout {}: "  # how the track FMU logs each layout problem (tti_track_fmu.py)
@@ -356,7 +371,9 @@ def plan_run(sc: Scenario, problems: list[str] | None = None) -> Plan:
                                           wheel_radius=wheel_radius, n_wheels=n_wheels,
                                           base_dir=sc.base_dir, run_range=(rear_start, lead_end),
                                           limits=sc.limits, warnings=warnings,
-                                          step_travel=speed * sim["dt"])
+                                          step_travel=speed * sim["dt"], dt=sim["dt"],
+                                          rail_mesh=_rail_mesh(track_layout.pop("_rail", None),
+                                                               track["elements_per_bay"]))
     from .layout import monitor_quantities
 
     monitors = [f"monitor[{m}].{q}" for m, mon in enumerate(track["monitors"], 1)

@@ -13,6 +13,10 @@ TOML shape (every key, unit and default: docs/irregularities.md):
     [[irregularity.measured3d]]    file, components, scale, x_offset, convention, dx
     [[irregularity.wheel_flat]]    wheel, length, depth, shape, phase
     [[irregularity.out_of_round]]  wheel, order, amplitude, phase
+    [[irregularity.roughness]]     file, wavelength_unit, wavelength, offset, join, seed,
+                                   x_range, dx, contact_filter, patch_length, wheel_load
+    [[irregularity.wheel_roughness]]  wheel, file, wavelength_unit, wavelength, offset, seed,
+                                   contact_filter, patch_length, wheel_load
 
 Each kind is an array of tables (a single table is accepted too), declared once below with
 the schema engine (`cosim.schema`). Problems are "key.path = value: rule", e.g.
@@ -32,7 +36,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ParameterError
-from ..schema import (REQUIRED, Array, Choice, Either, Integer, Key, Number, Pair, Report, Rule,
+from ..schema import (REQUIRED, Array, Choice, Either, Flag, Integer, Key, Number, Pair, Report, Rule,
                       Table, Tables, Text, ge, non_negative, positive)
 from .collection import IrregularitySet
 from .collection3d import IrregularitySet3D
@@ -46,6 +50,7 @@ from .out_of_round import OutOfRound
 from .psd_profile import GRID_POINTS_PER_WAVELENGTH, METHODS, PSDProfile
 from .rails import COMPONENTS, LATERAL, TrackIrregularity3D
 from .random3d import RandomTrack3D
+from . import roughness as rough
 from .spectra import SPECTRA, SPECTRUM_NAMES_TEXT
 from .spectra3d import TRACK_SPECTRA
 from .wheel_flat import SHAPES, WheelFlat
@@ -220,13 +225,50 @@ def _wheel_rules(c) -> None:
                 c.fail("wheel", i, f"must be a wheel of this train (wheels 1..{n})")
 
 
+ROUGHNESS_RANGE = (0.002, 5.0)  # m: shorter, the contact patch removes it; longer is track geometry
+
+
+def _roughness_rules(c) -> None:
+    """Levels from the file or ISO 3095; the contact filter's patch; Δt and mesh vs λ_min."""
+    if "wavelength_unit" in c.given and c["file"] is None:
+        c.fail_key("wavelength_unit", "only used with `file` (a measured one-third-octave spectrum)")
+    lo, hi = ROUGHNESS_RANGE
+    if c.ok("wavelength") and (c["wavelength"][0] < lo or c["wavelength"][1] > hi):
+        c.fail("wavelength", c["wavelength"], f"must lie within [{lo:g}, {hi:g}] m (shorter "
+               "roughness is removed by the contact patch; longer is track geometry: "
+               "[[irregularity.random]])")
+    if c.ok("contact_filter", "patch_length", "wheel_load"):
+        if c["contact_filter"] and c["patch_length"] is None and c["wheel_load"] is None:
+            c.fail_key("wheel_load", "needed for contact_filter = true without patch_length "
+                       "(the Hertz patch follows from the static wheel load [N])")
+        for k in ("patch_length", "wheel_load"):
+            if not c["contact_filter"] and c[k] is not None:
+                c.fail_key(k, "only used with contact_filter = true")
+    if "x_range" in c.values and c.ok("x_range") and c["x_range"] is not None and \
+            _track(c) is not None:
+        tr = _track(c)
+        if c["x_range"][0] < tr[0] or c["x_range"][1] > tr[1]:
+            c.fail("x_range", c["x_range"], f"must lie within the track [{tr[0]:g}, {tr[1]:g}] m")
+    if c.ok("wavelength"):
+        rough.resolution_rules(c, c["wavelength"][0])
+
+
+def _wheel_roughness_rules(c) -> None:
+    _wheel_rules(c)
+    _roughness_rules(c)
+
+
 @dataclass
 class Kind:
-    """One [[irregularity.<name>]] table: its schema and how to build it from checked values."""
+    """One [[irregularity.<name>]] table: its schema and how to build it from checked values.
+
+    per_wheel: build once per wheel named (ctx["wheel"] is its number), not one object for all.
+    """
 
     table: Table
     build: Callable[[dict, dict], Any]
     wheel_fixed: bool = False
+    per_wheel: bool = False
 
 
 def _build_random(v, ctx):
@@ -301,6 +343,33 @@ def _check_record(x, columns: dict, v, ctx, deep: str = "") -> None:
         ctx["warnings"].append(f"{ctx['path']}: the profile covers [{x0:g}, {x1:g}] m, the "
                                f"wheels run over [{run[0]:g}, {run[1]:g}] m (eta = 0 outside)")
 
+
+def _roughness_spectrum(v, ctx):
+    return rough.spectrum_from_spec(v, ctx, None if v["file"] is None else _csv_path(v, ctx))
+
+
+def _build_roughness(v, ctx):
+    x0, x1 = v["x_range"] if v["x_range"] is not None else ctx["track_range"]
+    return rough.RailRoughness(_roughness_spectrum(v, ctx), v["seed"], x0, x1, dx=v["dx"],
+                               max_samples=_max_samples(ctx))
+
+
+def _build_wheel_roughness(v, ctx):
+    """One wheel's roughness: each wheel its own random stream (the wheel number) of `seed`."""
+    return rough.WheelRoughness(_roughness_spectrum(v, ctx), ctx["wheel_radius"], v["seed"],
+                                stream=ctx["wheel"])
+
+
+_ROUGHNESS_KEYS = [
+    Key("file", Text(non_empty=True), None),
+    Key("wavelength_unit", Choice(tuple(rough.WAVELENGTH_UNITS)), "m"),
+    Key("wavelength", Pair("m", min_positive=True), [0.01, 1.0], "m"),
+    Key("offset", Number("dB"), 0.0, "dB"),
+    Key("seed", Integer((ge(0),)), 0),
+    Key("contact_filter", Flag(), False),
+    Key("patch_length", Number("m", (positive,)), None, "m"),
+    Key("wheel_load", Number("N", (positive,)), None, "N"),
+]
 
 KINDS: dict[str, Kind] = {
     "random": Kind(Table([
@@ -377,6 +446,14 @@ KINDS: dict[str, Kind] = {
     ], checks=(_wheel_rules,)), lambda v, ctx: OutOfRound(v["order"], v["amplitude"],
                                                           ctx["wheel_radius"], v["phase"]),
         wheel_fixed=True),
+    "roughness": Kind(Table(_ROUGHNESS_KEYS + [
+        Key("join", Choice(tuple(SPECTRA), SPECTRUM_NAMES_TEXT), None),
+        Key("x_range", Pair("m"), None, "m"),
+        Key("dx", Number("m", (positive,)), None, "m"),
+    ], checks=(_roughness_rules,)), _build_roughness),
+    "wheel_roughness": Kind(Table([Key("wheel", _WHEELS, REQUIRED)] + _ROUGHNESS_KEYS,
+                                  checks=(_wheel_roughness_rules,)), _build_wheel_roughness,
+                            wheel_fixed=True, per_wheel=True),
 }
 
 TABLE = Table([Key(name, Tables(kind.table), None) for name, kind in KINDS.items()])
@@ -389,7 +466,8 @@ def irregularity_from_spec(spec: dict | None, problems: list[str], key: str = "i
                            base_dir: str | Path | None = None, run_range=None, limits=None,
                            warnings: list[str] | None = None,
                            step_travel: float | None = None,
-                           model: str = "2d") -> IrregularitySet | IrregularitySet3D | None:
+                           model: str = "2d", dt: float | None = None,
+                           rail_mesh: dict | None = None) -> IrregularitySet | IrregularitySet3D | None:
     """Build the irregularities from the scenario table at `key`; append every problem.
 
     spec: the [irregularity] table (None or {} = smooth track and round wheels).
@@ -403,6 +481,9 @@ def irregularity_from_spec(spec: dict | None, problems: list[str], key: str = "i
     step_travel: speed x dt [m]: features shorter than it cannot be resolved (refused).
     model: "2d" (an IrregularitySet; lateral components are problems) or "3d" (an
         IrregularitySet3D: vertical terms on both rails, lateral components as given).
+    dt: the macro step [s] (with step_travel: the speed, for the roughness's mesh rule).
+    rail_mesh: {"element", "spacing" [m], "EI" [N·m²], "mass" [kg/m]} of the rail, for the
+        roughness's mesh rule (None: not checked).
     Returns None if anything was wrong (then `problems` says what).
     """
     if model not in MODELS:
@@ -411,7 +492,8 @@ def irregularity_from_spec(spec: dict | None, problems: list[str], key: str = "i
     warnings = [] if warnings is None else warnings
     ctx = {"track_range": track_range, "wheel_radius": wheel_radius, "n_wheels": n_wheels,
            "base_dir": base_dir, "run_range": run_range, "limits": limits, "warnings": warnings,
-           "step_travel": step_travel, "model": model}
+           "step_travel": step_travel, "model": model, "dt": dt, "rail_mesh": rail_mesh,
+           "speed": step_travel / dt if step_travel is not None and dt else None}
     checked = TABLE.check({} if spec is None else spec, key, Report(problems, warnings), ctx)
     if not isinstance(checked, dict):
         return None
@@ -421,11 +503,18 @@ def irregularity_from_spec(spec: dict | None, problems: list[str], key: str = "i
             if not ok:
                 continue
             try:
-                obj = kind.build(values, {**ctx, "path": path})
+                if kind.per_wheel:
+                    obj = {w: kind.build(values, {**ctx, "path": path, "wheel": w})
+                           for w in _wheel_numbers(values["wheel"], n_wheels)}
+                else:
+                    obj = kind.build(values, {**ctx, "path": path})
             except ParameterError as e:  # cross-field rules and file problems, named by the class
                 problems.append(e.within(path))
                 continue
-            if kind.wheel_fixed:
+            if kind.per_wheel:
+                for w, one in obj.items():
+                    wheel.setdefault(w, []).append(one)
+            elif kind.wheel_fixed:
                 for w in _wheel_numbers(values["wheel"], n_wheels):
                     wheel.setdefault(w, []).append(obj)
             else:

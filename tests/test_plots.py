@@ -13,5 +13,7 @@ def test_a_run_writes_every_plot(tmp_path):
     r = cosim.run(CASE, out_dir=tmp_path, progress=False)
     names = {p.name for p in r.files if p.suffix == ".png"}
     assert names == {"wheel_forces.png", "displacements.png", "carbody.png", "carbody_spectrum.png",
-                     "monitors.png", "irregularity.png", "irregularity_psd.png"}
+                     "monitors.png", "irregularity.png", "irregularity_psd.png",
+                     *(f"third_octave_{q}.png" for q in ("rail_z", "rail_v", "rail_a", "slab_z",
+                                                          "slab_a", "fastener_F"))}
     assert all((tmp_path / "plots" / n).stat().st_size > 10_000 for n in names)

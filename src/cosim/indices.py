@@ -249,6 +249,9 @@ def wheel_indices(f, P: float, t) -> dict:
                               for q, v in zip(FORCE_PERCENTILES, np.percentile(f, FORCE_PERCENTILES))}}
 
 
+from .bands import channel_tables  # noqa: E402  band and one-third-octave tables of a channel
+
+
 def channel_stats(x) -> dict:
     """max, min and RMS of a record (monitor quantities: m, m/s, m/s², N)."""
     return {"max": float(np.max(x)), "min": float(np.min(x)), "rms": float(np.sqrt(np.mean(x ** 2)))}
@@ -299,7 +302,7 @@ CARBODY_POINTS = {"front": ".carbody.a_front", "centre": ".carbody.a", "rear": "
 
 def summarize(names: list[str], time: np.ndarray, rows: np.ndarray, static_loads: dict[str, float],
               mask: np.ndarray | None = None, filter_cutoff: float | None = 20.0,
-              forces: list[str] | None = None) -> dict:
+              forces: list[str] | None = None, bands=(), quantile: float = 0.99) -> dict:
     """Indices over the recorded rows (`mask` selects the rows that count, e.g. a window).
 
     forces: the wheel-load channels [N] (default the 2D `car.wheel[i].F`; the 3D summary's
@@ -308,6 +311,8 @@ def summarize(names: list[str], time: np.ndarray, rows: np.ndarray, static_loads
     Wheel-force indices are given raw and, with `filter_cutoff` [Hz], also from low-pass
     filtered forces: raw peaks include the P2 resonance (~50 Hz on slab track) that safety
     criteria usually filter out; the criterion you evaluate against says which cut-off.
+    Monitor channels also get the `quantile` of |x|, statistics in `bands` [[lo, hi] Hz] and
+    one-third-octave levels (cosim.bands).
     """
     if mask is None:
         mask = np.ones(len(time), bool)
@@ -371,7 +376,9 @@ def summarize(names: list[str], time: np.ndarray, rows: np.ndarray, static_loads
     for name in names:
         if name.startswith("monitor[") and len(sel):
             point, _, quantity = name.partition("].")
-            monitors.setdefault(point + "]", {})[quantity] = channel_stats(sel[:, col[name]])
+            monitors.setdefault(point + "]", {})[quantity] = {
+                **channel_stats(sel[:, col[name]]),
+                **channel_tables(rows[:, col[name]], dt, mask, quantity, bands, quantile)}
     if monitors:
         out["monitors"] = monitors
     out["warnings"] = [f"carbody ({', '.join(points)}): {w}" for w, points in where.items()]

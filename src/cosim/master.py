@@ -617,7 +617,8 @@ def _summary(plan, rec, scheme, static_loads, wall, static, error) -> dict:
     settle = START_SETTLING_TIME * sc["train"]["speed"] if static else sc["simulation"]["run_in"]
     mask, window, notes = evaluation_window(rows[:, rec.names.index("car1.wheel[1].x")],
                                             plan.x_start, settle, sc["output"]["evaluate"])
-    s = summarize(rec.names, time, rows, static_loads, mask, sc["output"]["filter_cutoff"])
+    s = summarize(rec.names, time, rows, static_loads, mask, sc["output"]["filter_cutoff"],
+                  bands=sc["output"]["bands"], quantile=sc["output"]["quantile"])
     s["evaluation"] = window
     s["warnings"] = notes + s["warnings"]
     s.update(run_facts(plan, rec, scheme, wall, static, error))

@@ -76,6 +76,7 @@ def write_plots(out: Path, recorder, summary: dict | None = None, plan=None,
     _displacements(plt, run, save)
     _carbody(plt, run, save)
     _monitors(plt, run, save)
+    _third_octave(plt, run, save)
     _irregularity(plt, run, save)
     if plan is not None:
         _irregularity_psd(plt, plan, save)
@@ -185,6 +186,26 @@ def _monitors(plt, run, save):
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel(f"position of {run.cars[0]} wheel 1 [m] (the train passing the monitors)")
     save(fig, "monitors.png")
+
+
+def _third_octave(plt, run, save):
+    """One plot per monitor quantity: its one-third-octave levels (summary, cosim.bands) at every point."""
+    tables: dict[str, dict] = {}
+    for point, quantities in (run.summary.get("monitors") or {}).items():
+        for q, stats in quantities.items():
+            t = stats.get("third_octave") if isinstance(stats, dict) else None
+            if t and t["centre_Hz"]:
+                tables.setdefault(q, {})[point] = t
+    for q, points in tables.items():
+        fig, ax = plt.subplots(figsize=(9, 3.8))
+        for point, t in points.items():
+            ax.semilogx(t["exact_centre_Hz"], t["level_dB"], marker="o", ms=3, lw=1, label=point)
+        unit = next(iter(points.values()))["unit"]
+        ax.set(xlabel="one-third-octave band centre [Hz]", ylabel=f"{q} level [{unit}]",
+               title=f"{q}: one-third-octave levels over the evaluated run")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        save(fig, f"third_octave_{q.replace('.', '_')}.png")
 
 
 def _irregularity(plt, run, save):

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CosimError
+from .bands import THIRD_OCTAVE_CSV, write_third_octave_csv
 from .indices import lowpass, summarize  # noqa: F401  the indices live in cosim.indices
 from .plots3d import PLOTS_3D
 
@@ -83,6 +84,8 @@ def prepare_directory(out: Path, scenario: str = "") -> None:
         for name in (CSV, PARTIAL, H5, SUMMARY, *SNAPSHOTS,
                      *(f"plots/{p}" for p in PLOTS + STRUCTURE_PLOTS)):
             (out / name).unlink(missing_ok=True)
+        for old in (out / THIRD_OCTAVE_CSV, *out.glob("plots/third_octave_*.png")):  # cosim.bands
+            old.unlink(missing_ok=True)
         for tmp in out.glob(".*.tmp"):
             tmp.unlink(missing_ok=True)
         with open(out / RESERVE, "wb") as f:  # freed just before the final summary is written
@@ -243,6 +246,7 @@ def write_results(out: Path, recorder, summary: dict, hdf5: bool = True, stream=
         else:
             attempt(H5, lambda: write_hdf5(out / H5, recorder.names, recorder.units, time, rows,
                                            {"summary": summary}) or out / H5)
+    attempt(THIRD_OCTAVE_CSV, lambda: write_third_octave_csv(out / THIRD_OCTAVE_CSV, summary))
     if extra is not None:
         attempt("plots", lambda: extra(out))
     if failed:

@@ -273,6 +273,12 @@ OUTPUT = Table([
     _k("evaluate", Pair("m"), None, "m", "summary window [x0, x1]: positions of the leading "
        "wheel between which the indices are evaluated; default: the whole run after the "
        "start's settling distance (the summary reports the window used)"),
+    _k("bands", Array(Pair("Hz")), [], "Hz", "summary: frequency bands [[lo, hi], ...] in which "
+       "each monitor channel's max abs(x), RMS and quantile are also given (zero-phase Butterworth "
+       "band-pass; lo = 0: low-pass; docs/validation.md)"),
+    _k("quantile", float, 0.99, "1", "summary: the quantile of abs(x) given for each monitor "
+       "channel, raw and per band (0.99: exceeded 1 % of the time)",
+       between(0.5, 0.9999)),
     _k("checkpoint_every", float, None, "s", "write DIR/checkpoint.pkl every this many "
        "simulated seconds (SIGINT/SIGTERM always write one); `cosim run --resume` continues "
        "from it", positive),
@@ -357,6 +363,10 @@ def _consistency(c) -> None:
     if c["output"]["filter_cutoff"] >= 0.5 / sim["dt"]:
         report.warn("output.filter_cutoff", c["output"]["filter_cutoff"], "is at or above the "
                     f"Nyquist frequency 1/(2 dt) = {0.5 / sim['dt']:g} Hz: nothing is filtered")
+    for i, (lo, hi) in enumerate(c["output"]["bands"]):
+        if lo < 0 or hi > 0.5 / sim["dt"]:
+            report.bad(f"output.bands[{i}]", [lo, hi], "must lie within [0, Nyquist frequency "
+                       f"1/(2 dt) = {0.5 / sim['dt']:g} Hz]")
     if train["fmu"] is None and train["force_scale"] != 1.0:
         report.key("train.force_scale", "only for a third-party vehicle FMU (train.fmu)")
     if sim["model"] == "2d":

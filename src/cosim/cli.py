@@ -150,6 +150,33 @@ def _cmd_sweep(args) -> int:
     return 3 if failed else 0
 
 
+def _cmd_compare(args) -> int:
+    from .compare import compare, format_report
+
+    report = compare(args.results, args.measured, args.channel, bands=args.band or [],
+                     quantile=args.quantile, align=args.align, shift=args.shift, kind=args.kind)
+    print(format_report(report))
+    return 0
+
+
+def _add_compare_parser(sub) -> None:
+    m = sub.add_parser("compare", help="a simulated channel beside a field measurement (time "
+                       "history or one-third-octave spectrum), raw and in bands")
+    m.add_argument("results", help="results directory of `cosim run`")
+    m.add_argument("measured", help="CSV: time [s], value  (or centre [Hz], level [dB])")
+    m.add_argument("--channel", required=True, help="channel, e.g. monitor[1].rail.a")
+    m.add_argument("--band", nargs=2, type=float, action="append", metavar=("LOW", "HIGH"),
+                   help="frequency band [Hz] for the statistics (repeatable)")
+    m.add_argument("--quantile", type=float, default=0.99, help="quantile of |x| (default 0.99)")
+    m.add_argument("--align", choices=("time", "position"), default="time",
+                   help="time (shifted, see --shift) or position of the train past the monitor")
+    m.add_argument("--shift", default="auto", help="seconds added to the measured times, or "
+                   "auto (largest cross-correlation; default)")
+    m.add_argument("--kind", choices=("auto", "time", "spectrum"), default="auto",
+                   help="what the measured file holds (auto: a header naming Hz is a spectrum)")
+    m.set_defaults(func=_cmd_compare)
+
+
 def _add_sweep_parser(sub) -> None:
     w = sub.add_parser("sweep", help="run a parameter sweep or Monte Carlo study on Dask")
     w.add_argument("sweep", help="sweep TOML file (base scenario, [vary], samples)")
@@ -186,6 +213,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override a scenario key (as for run)")
     v.set_defaults(func=_cmd_validate)
     _add_sweep_parser(sub)
+    _add_compare_parser(sub)
     c = sub.add_parser("check", help="does an FMU honour a vehicle or track interface contract (2D or 3D)?")
     c.add_argument("fmu", help="FMU file")
     c.add_argument("--role", choices=("vehicle", "track", "vehicle3d", "track3d"), required=True,

@@ -166,3 +166,39 @@ def test_built_from_the_scenario_rail_and_every_wheel():
     wheels = [irr.wheel_terms[w][0] for w in range(1, 5)]
     assert all(isinstance(w, WheelRoughness) for w in wheels)
     assert len({id(w) for w in wheels}) == 4 and not np.allclose(wheels[0].eta, wheels[1].eta)
+
+
+def test_a_run_sees_rail_roughness_at_each_wheel_and_wheel_roughness_rolling_with_it(tmp_path):
+    """Whole run: the irregularity each wheel saw (recorded) is the rail roughness at its
+    position plus its own roughness at its rolled distance (exact: the same objects)."""
+    from cosim.master import prepare, run_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text("""
+[simulation]
+distance = 2.0
+dt = 2e-5
+[train]
+x_start = 40.0
+speed = 60.0
+[track]
+length = 70.0
+[irregularity.roughness]
+wavelength = [0.05, 1.0]
+seed = 1
+[irregularity.wheel_roughness]
+wheel = [1, 3]
+wavelength = [0.05, 0.4]
+seed = 2
+""")
+    plan = prepare(path)
+    out = run_scenario(plan, tmp_path / "run", write=False)
+    assert out.error is None
+    irr, rec = plan.irregularity, out.recorder
+    assert not any("wavelength" in w for w in plan.warnings)  # 42 steps and 4 elements per wave
+    for i in (1, 2, 3):
+        x = rec.channel(f"car1.wheel[{i}].x")
+        expected = irr.rail_profile(x) + irr.wheel_profile(i, x - x[0])
+        np.testing.assert_allclose(rec.channel(f"car1.irregularity[{i}]"), expected, atol=1e-12)
+    assert not irr.wheel_terms.get(2)  # wheel 2 has none: its eta is the rail's alone
+    assert np.std(rec.channel("car1.irregularity[1]")) > 1e-6  # a micrometre-scale roughness

@@ -79,7 +79,8 @@ def test_aligned_by_position(run_dir, tmp_path):
     meas = _write(tmp_path / "m.csv", past, sim["value"], header="position [m], value")
     r = compare(run_dir, meas, CH, align="position")
     assert r["shift_s"] is None
-    assert r["statistics"][0]["difference"]["rms"] == pytest.approx(0.0, abs=1e-6 * r["statistics"][0]["simulated"]["rms"])
+    raw = r["statistics"][0]
+    assert raw["difference"]["rms"] == pytest.approx(0.0, abs=1e-6 * raw["simulated"]["rms"])
 
 
 def test_a_measured_spectrum(run_dir, tmp_path):

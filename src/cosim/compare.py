@@ -171,7 +171,7 @@ def compare(results, measured, channel: str, bands=(), quantile: float = 0.99,
                 if _nearest(sim_levels, c) is not None]
         for r in rows:
             r["difference_dB"] = r["measured_dB"] - r["simulated_dB"]
-        report.update(third_octave=rows, reference=ref[0])
+        report.update(third_octave=rows, reference=ref[0], reference_unit=ref[1])
         report["plot"] = str(_plot_spectrum(report, out or Path(results) / "plots"))
         return report
     # a time history: on the simulated time axis (align = time) or on the position axis
@@ -211,7 +211,7 @@ def compare(results, measured, channel: str, bands=(), quantile: float = 0.99,
         report["third_octave"] = [{"centre_Hz": c, "simulated_dB": L, "measured_dB": mb[c],
                                    "difference_dB": mb[c] - L}
                                   for c, L in zip(a["centre_Hz"], a["level_dB"]) if c in mb]
-        report["reference"] = ref[0]
+        report["reference"], report["reference_unit"] = ref
     report["plot"] = str(_plot_time(report, t[ws], y[ws], t_meas[wm], mea["value"][wm],
                                     out or Path(results) / "plots"))
     return report
@@ -268,7 +268,7 @@ def _spectrum_axes(ax, report):
     ax.semilogx(c, [r["measured_dB"] for r in rows], "o-", ms=3, color="tab:red", label="measured")
     ax.semilogx(c, [r["simulated_dB"] for r in rows], "o-", ms=3, color="tab:blue", label="simulated")
     ax.set(xlabel="one-third-octave band centre [Hz]",
-           ylabel=f"level [dB re {report['reference']:g}]")
+           ylabel=f"level [dB re {report['reference']:g} {report['reference_unit']}]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
 
@@ -303,7 +303,8 @@ def format_report(report: dict) -> str:
                 lines.append(f"{band if who == 'simulated' else '':>16} {who:>10} "
                              f"{s['max_abs']:12.4g} {s['rms']:12.4g} {s['quantile_abs']:12.4g}")
     if report.get("third_octave"):
-        lines.append(f"one-third-octave levels [dB re {report['reference']:g}]: centre, "
+        lines.append(f"one-third-octave levels [dB re {report['reference']:g} "
+                     f"{report['reference_unit']}]: centre [Hz], "
                      "simulated, measured, difference")
         for r in report["third_octave"]:
             lines.append(f"{r['centre_Hz']:>10g} {r['simulated_dB']:8.1f} {r['measured_dB']:8.1f} "

@@ -33,7 +33,8 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
     # the wheel loads Q as the 2D wheel forces F (indices raw and filtered), and the carbody,
     # monitors
     s = summarize(names, time, rows, static_loads, mask, out_cfg["filter_cutoff"],
-                  forces=[n for n in names if ".wheel[" in n and n.endswith(".Q")])
+                  forces=[n for n in names if ".wheel[" in n and n.endswith(".Q")],
+                  bands=out_cfg["bands"], quantile=out_cfg["quantile"])
     sel = rows[mask]
     wheels, wheelsets = s["wheels"], {}
     for key, w in wheels.items():

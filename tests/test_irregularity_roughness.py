@@ -202,3 +202,22 @@ seed = 2
         np.testing.assert_allclose(rec.channel(f"car1.irregularity[{i}]"), expected, atol=1e-12)
     assert not irr.wheel_terms.get(2)  # wheel 2 has none: its eta is the rail's alone
     assert np.std(rec.channel("car1.irregularity[1]")) > 1e-6  # a micrometre-scale roughness
+
+
+def test_a_measured_spectrum_named_in_the_scenario_relative_to_it(tmp_path):
+    (tmp_path / "rail.csv").write_text("# one-third-octave roughness\nlambda [mm], L [dB]\n"
+                                       "100, 5.0\n50, 0.0\n25, -5.0\n12.5, -10.0\n")
+    problems, warnings = [], []
+    irr = irregularity_from_spec({"roughness": {"file": "rail.csv", "wavelength_unit": "mm",
+                                                "wavelength": [0.0125, 0.1]}}, problems,
+                                 track_range=(0.0, 50.0), base_dir=tmp_path, warnings=warnings,
+                                 step_travel=1e-4, dt=1e-5)
+    assert not problems
+    spec = irr.rail_terms[0].spectrum
+    levels = spec.band_levels()
+    # 0.1 m: 5 dB given; 0.063 m, 2 of 3 bands from 0.1 to 0.05 m: 5 - 5 x 2/3 dB (interpolated)
+    assert levels[0.1] == pytest.approx(5.0) and levels[0.06309573444801933] == pytest.approx(5 - 10 / 3)
+    problems = []
+    irregularity_from_spec({"roughness": {"file": "nope.csv"}}, problems, track_range=(0.0, 50.0),
+                           base_dir=tmp_path, step_travel=1e-4, dt=1e-5)
+    assert len(problems) == 1 and "nope.csv" in problems[0] and "does not exist" in problems[0]

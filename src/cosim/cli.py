@@ -160,6 +160,33 @@ def _cmd_sweep(args) -> int:
     return 3 if failed else 0
 
 
+def _cmd_compare(args) -> int:
+    from .compare import compare, format_report
+
+    report = compare(args.results, args.measured, args.channel, bands=args.band or [],
+                     quantile=args.quantile, align=args.align, shift=args.shift, kind=args.kind)
+    print(format_report(report))
+    return 0
+
+
+def _add_compare_parser(sub) -> None:
+    m = sub.add_parser("compare", help="a simulated channel beside a field measurement (time "
+                       "history or one-third-octave spectrum), raw and in bands")
+    m.add_argument("results", help="results directory of `cosim run`")
+    m.add_argument("measured", help="CSV: time [s], value  (or centre [Hz], level [dB])")
+    m.add_argument("--channel", required=True, help="channel, e.g. monitor[1].rail.a")
+    m.add_argument("--band", nargs=2, type=float, action="append", metavar=("LOW", "HIGH"),
+                   help="frequency band [Hz] for the statistics (repeatable)")
+    m.add_argument("--quantile", type=float, default=0.99, help="quantile of |x| (default 0.99)")
+    m.add_argument("--align", choices=("time", "position"), default="time",
+                   help="time (shifted, see --shift) or position of the train past the monitor")
+    m.add_argument("--shift", default="auto", help="seconds added to the measured times, or "
+                   "auto (largest cross-correlation; default)")
+    m.add_argument("--kind", choices=("auto", "time", "spectrum"), default="auto",
+                   help="what the measured file holds (auto: a header naming Hz is a spectrum)")
+    m.set_defaults(func=_cmd_compare)
+
+
 def _add_sweep_parser(sub) -> None:
     w = sub.add_parser("sweep", help="run a parameter sweep or Monte Carlo study on Dask")
     w.add_argument("sweep", help="sweep TOML file (base scenario, [vary], samples)")
@@ -177,6 +204,7 @@ _EPILOG = """examples:
   cosim validate my.toml --set train.speed=83.3
   cosim build                                build (or reuse) every FMU in the cache
   cosim export osp -o osp_out && python -m cosim.osp osp_out
+  cosim compare results field.csv --channel monitor[1].rail.a --band 0.5 200
 
 `cosim COMMAND --help` describes a command's options; docs/scenario.md lists every scenario key."""
 
@@ -267,7 +295,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="print the package version and exit")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for add in (_add_run_parser, _add_validate_parser, _add_build_parser, _add_sweep_parser,
-                _add_check_parser, _add_export_parser):
+                _add_check_parser, _add_export_parser, _add_compare_parser):
         add(sub)
     return p
 

@@ -426,18 +426,23 @@ def run_scenario(plan: Plan | Scenario, out_dir: Path | None = None, progress: b
         plan = plan_run(plan)
     sc = plan.scenario
     out_dir = Path(out_dir or sc["output"]["directory"])
+    from contextlib import nullcontext
+
+    from .folder_lock import locked
     from .results import prepare_directory
 
-    if write:  # before anything is computed: a folder that cannot take the results is refused
-        prepare_directory(out_dir, sc.source)
-    try:
-        return _run(plan, out_dir, progress, write, resume)
-    except BaseException as e:  # failed before the first step (FMU, static start) or at exit
-        if write:
-            from .results import write_failure
+    # one run per folder: the lock comes before prepare_directory clears another run's files
+    with locked(out_dir, f"cosim run {sc.source}") if write else nullcontext():
+        if write:  # before anything is computed: a folder that cannot take the results is refused
+            prepare_directory(out_dir, sc.source)
+        try:
+            return _run(plan, out_dir, progress, write, resume)
+        except BaseException as e:  # failed before the first step (FMU, static start) or at exit
+            if write:
+                from .results import write_failure
 
-            write_failure(out_dir, sc.source, e)
-        raise
+                write_failure(out_dir, sc.source, e)
+            raise
 
 
 def _run(plan: Plan, out_dir: Path, progress: bool, write: bool, resume) -> Outcome:

@@ -31,6 +31,8 @@ TABLE = Table([
     Key("fmu_members", Integer((at_least_one,)), 10_000, "", "most members of an FMU archive"),
     Key("fmu_ratio", Number("1", (positive,)), 200.0, "1", "largest compression ratio of an "
         "FMU member (uncompressed / compressed; larger is a zip bomb)"),
+    Key("sweep_cases", Integer((at_least_one,)), 10_000, "", "most cases of a `cosim sweep` "
+        "(grid product or zipped length x samples; counted before any case is built)"),
 ])
 """The [limits] table (docs/scenario.md)."""
 
@@ -55,6 +57,7 @@ class SizeLimits:
     fmu_bytes: int
     fmu_members: int
     fmu_ratio: float
+    sweep_cases: int
 
     @classmethod
     def from_table(cls, values: dict | None = None) -> "SizeLimits":

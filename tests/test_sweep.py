@@ -340,3 +340,15 @@ def test_a_listener_that_is_not_dask_is_a_clear_error_within_the_timeout(reply, 
     finally:
         stop()
     assert f"no Dask scheduler at {address} ({why}" in str(e.value)
+
+
+def test_the_example_sweep_is_evaluated_over_18_m():
+    # examples/sweep.toml: x_start = 95 m, 0.4 s at 69.4-97.2 m/s; the shared window starts after
+    # the fastest case's 0.1 s transient and ends where the slowest case ends (closed form;
+    # 1e-5 m: the window is stored rounded to 1e-6 m)
+    from pathlib import Path
+
+    sweep = load_sweep(Path(__file__).parents[1] / "examples" / "sweep.toml")
+    check_cases(sweep)
+    x0, x1 = 95.0 + 0.1 * 97.2222222, 95.0 + 0.4 * 69.4444444
+    assert sweep.evaluate == pytest.approx([x0, x1], abs=1e-5) and x1 - x0 > 18.0

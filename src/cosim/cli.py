@@ -144,7 +144,9 @@ def _cmd_sweep(args) -> int:
     rows = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                      progress=not args.quiet)
     failed = [r for r in rows if r["status"] != "done"]
-    print(f"{len(rows) - len(failed)} of {len(rows)} cases done; table {out / 'sweep.csv'}")
+    reused = sum(r["run"] == "reused" for r in rows)
+    print(f"{len(rows) - len(failed)} of {len(rows)} cases done ({reused} reused from an earlier "
+          f"run of the same scenario); table {out / 'sweep.csv'}")
     for r in failed:
         print(f"  {r['case']}: {r['status']}: {r['error']}")
     return 3 if failed else 0
@@ -153,10 +155,13 @@ def _cmd_sweep(args) -> int:
 def _add_sweep_parser(sub) -> None:
     w = sub.add_parser("sweep", help="run a parameter sweep or Monte Carlo study on Dask")
     w.add_argument("sweep", help="sweep TOML file (base scenario, [vary], samples)")
-    w.add_argument("-o", "--output", required=True, help="study directory (rerun: skips done cases)")
-    w.add_argument("--workers", type=int, help="worker processes of the local cluster (default: cores)")
+    w.add_argument("-o", "--output", required=True,
+                   help="study directory (locked while the sweep runs; a rerun reuses the cases "
+                        "whose scenario and FMUs are unchanged)")
+    w.add_argument("--workers", type=int, help="worker processes of the local cluster, >= 1 "
+                   "(default: cores)")
     w.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+                   help="run on an existing Dask scheduler, tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
     w.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
 

@@ -352,3 +352,31 @@ def test_the_example_sweep_is_evaluated_over_18_m():
     check_cases(sweep)
     x0, x1 = 95.0 + 0.1 * 97.2222222, 95.0 + 0.4 * 69.4444444
     assert sweep.evaluate == pytest.approx([x0, x1], abs=1e-5) and x1 - x0 > 18.0
+
+
+def test_a_real_scheduler_passes_the_probe():
+    from dask.distributed import LocalCluster
+
+    from cosim.sweep import probe_scheduler
+
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None,
+                      silence_logs=40) as cluster:
+        probe_scheduler(cluster.scheduler_address, 5.0)  # its handshake is recognized
+        client, none = connect(scheduler=cluster.scheduler_address, timeout="5s")
+        try:
+            assert none is None and client.scheduler_info()["address"] == cluster.scheduler_address
+        finally:
+            client.close()
+
+
+def test_a_listener_that_closes_at_once_is_a_clear_error():
+    server = socket.create_server(("127.0.0.1", 0))
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    t = threading.Thread(target=lambda: server.accept()[0].close(), daemon=True)
+    t.start()
+    try:
+        with pytest.raises(CosimError, match="closed the connection without a Dask handshake"):
+            connect(scheduler=address, timeout="2s")
+    finally:
+        t.join(5)
+        server.close()

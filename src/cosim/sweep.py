@@ -461,6 +461,9 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
     except OSError as e:
         raise CosimError(f"no Dask scheduler at {scheduler} (cannot connect: "
                          f"{e.strerror or e})") from None
+    if not data:
+        raise CosimError(f"no Dask scheduler at {scheduler} (the listener closed the connection "
+                         "without a Dask handshake)")
     if b"pickle-protocol" not in data[:8 + (1 << 16)]:
         raise CosimError(f"no Dask scheduler at {scheduler} (the listener answered {data[:24]!r}, "
                          "not a Dask handshake)")

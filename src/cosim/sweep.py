@@ -385,7 +385,7 @@ def _fmu_payload() -> dict:
 
 
 # --- the study -----------------------------------------------------------------------------
-def stale_reason(case_dir: Path, case: Case, expected: str) -> str | None:
+def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = False) -> str | None:
     """Why the case must run (again), or None if its stored results are of this very scenario.
 
     Done means: case.json says done and carries `expected` (the hash of the case's resolved
@@ -416,6 +416,8 @@ def stale_reason(case_dir: Path, case: Case, expected: str) -> str | None:
         return "its summary.json is unreadable or lacks the resolved scenario"
     if actual != expected:
         return "its summary.json is of another scenario than its case.json says"
+    if timeseries and not (case_dir / "timeseries.csv").is_file():
+        return "it ran without its time series (timeseries = true now)"
     return None
 
 
@@ -535,7 +537,8 @@ def run_sweep(sweep: Sweep, out_dir, workers: int | None = None, scheduler: str 
 
 def _study(sweep: Sweep, out: Path, workers, scheduler, progress: bool, log) -> list[dict]:
     (out / "cases").mkdir(parents=True, exist_ok=True)
-    why = {c.id: stale_reason(out / "cases" / c.id, c, sweep.hashes[c.id]) for c in sweep.cases}
+    why = {c.id: stale_reason(out / "cases" / c.id, c, sweep.hashes[c.id], sweep.timeseries)
+           for c in sweep.cases}
     todo = [c for c in sweep.cases if why[c.id] is not None]
     fresh = sum(why[c.id] == "not run yet" for c in todo)
     log(f"sweep: {len(sweep.cases) - len(todo)} case(s) reused (their scenario hash matches), "

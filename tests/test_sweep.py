@@ -19,7 +19,8 @@ from cosim.cli import main
 from cosim.errors import CosimError, ScenarioError
 from cosim.results import _json_default
 from cosim import folder_lock
-from cosim.sweep import case_tables, check_cases, comparable, connect, load_sweep, run_sweep
+from cosim.sweep import (case_tables, check_cases, comparable, connect, load_sweep, run_sweep,
+                         stale_reason)
 
 BASE = """
 [simulation]
@@ -183,6 +184,12 @@ def test_a_planted_case_json_is_not_trusted(study, tmp_path):
     assert record["scenario_hash"] and record["status"] == "done"
     rows = run_sweep(load_sweep(path), out, workers=1, progress=False)
     assert rows[0]["run"] == "ran: its summary.json is of another scenario than its case.json says"
+    # done and matching now; asked for its time series, which it did not record: not done
+    sweep = load_sweep(path)
+    check_cases(sweep)
+    assert stale_reason(case, sweep.cases[0], sweep.hashes["c000"]) is None
+    assert stale_reason(case, sweep.cases[0], sweep.hashes["c000"], timeseries=True) == \
+        "it ran without its time series (timeseries = true now)"
 
 
 def test_the_cases_share_one_evaluation_window_by_default(study, tmp_path):

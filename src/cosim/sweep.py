@@ -294,7 +294,8 @@ def check_cases(sweep: Sweep, progress: bool = False) -> None:
         x0, why = max((g[0], g[2]) for _, _, g in planned.values())
         x1 = min(g[1] for _, _, g in planned.values())
         if x1 > x0:
-            sweep.evaluate = [round(x0, 6), round(x1, 6)]
+            # inward to the µm: a window start rounded down would fall inside a transient
+            sweep.evaluate = [math.ceil(x0 * 1e6) / 1e6, math.floor(x1 * 1e6) / 1e6]
             sweep.notes.append(f"every case is evaluated over the same {x1 - x0:.2f} m (leading "
                                f"wheel from {x0:.2f} to {x1:.2f} m: after {why} of the fastest "
                                "case, up to the end of the shortest; output.evaluate sets another)")

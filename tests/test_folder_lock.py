@@ -27,7 +27,9 @@ x_start = 97.0
 [output]
 plots = false
 """
-LONG = SHORT.replace("end_time = 0.01", "end_time = 0.6").replace("x_start = 97.0", "x_start = 40.0")
+# long enough (3 s simulated, some 10 s of wall time) to be running while a second run plans
+LONG = SHORT.replace("end_time = 0.01", "end_time = 3.0").replace("x_start = 97.0",
+                                                                   "x_start = 40.0\nspeed = 20.0")
 
 
 def _dead_pid() -> int:
@@ -65,7 +67,7 @@ def test_a_second_run_into_a_folder_in_use_is_refused_and_the_first_is_intact(tm
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] is True and summary["scenario"] == str(path)
     data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
-    # every row whole (one column count) and the run's own length: 0.6 s / dt + 1 rows
+    # every row whole (one column count) and the run's own length: steps + 1 rows
     assert data.shape[0] == summary["steps"] + 1 and np.isfinite(data).all()
     assert not (out / FILE).exists()  # released at the end
 

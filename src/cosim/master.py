@@ -421,28 +421,36 @@ def run_scenario(plan: Plan | Scenario, out_dir: Path | None = None, progress: b
                  write: bool = True, resume: dict | None = None) -> Outcome:
     """Run a plan (from `prepare`; a Scenario is planned first); write results into out_dir
     (also after a divergence); return the outcome. `resume`: a checkpoint from
-    `cosim.checkpoint.load` to continue from (checkpoints are written into out_dir)."""
+    `cosim.checkpoint.load` to continue from (checkpoints are written into out_dir).
+    One run per folder: out_dir is locked (`cosim.folder_lock`) before anything is cleared."""
+    if not write:
+        return _run_scenario(plan, out_dir, progress, write, resume)
+    from .folder_lock import locked
+
+    sc = plan if isinstance(plan, Scenario) else plan.scenario
+    folder = Path(out_dir or sc["output"]["directory"])
+    with locked(folder, f"cosim run {sc.source}"):
+        return _run_scenario(plan, folder, progress, write, resume)
+
+
+def _run_scenario(plan: Plan | Scenario, out_dir: Path | None, progress: bool, write: bool,
+                  resume: dict | None) -> Outcome:
     if isinstance(plan, Scenario):
         plan = plan_run(plan)
     sc = plan.scenario
     out_dir = Path(out_dir or sc["output"]["directory"])
-    from contextlib import nullcontext
-
-    from .folder_lock import locked
     from .results import prepare_directory
 
-    # one run per folder: the lock comes before prepare_directory clears another run's files
-    with locked(out_dir, f"cosim run {sc.source}") if write else nullcontext():
-        if write:  # before anything is computed: a folder that cannot take the results is refused
-            prepare_directory(out_dir, sc.source)
-        try:
-            return _run(plan, out_dir, progress, write, resume)
-        except BaseException as e:  # failed before the first step (FMU, static start) or at exit
-            if write:
-                from .results import write_failure
+    if write:  # before anything is computed: a folder that cannot take the results is refused
+        prepare_directory(out_dir, sc.source)
+    try:
+        return _run(plan, out_dir, progress, write, resume)
+    except BaseException as e:  # failed before the first step (FMU, static start) or at exit
+        if write:
+            from .results import write_failure
 
-                write_failure(out_dir, sc.source, e)
-            raise
+            write_failure(out_dir, sc.source, e)
+        raise
 
 
 def _run(plan: Plan, out_dir: Path, progress: bool, write: bool, resume) -> Outcome:

@@ -387,3 +387,24 @@ def test_a_listener_that_closes_at_once_is_a_clear_error():
     finally:
         t.join(5)
         server.close()
+
+
+def test_a_study_folder_that_fails_to_write_after_the_lock_is_a_clear_error(study, tmp_path,
+                                                                             monkeypatch):
+    # the disk turns read-only after the lock was taken: the write's refusal is simulated
+    from pathlib import Path
+
+    real = Path.mkdir
+
+    def mkdir(self, *a, **k):
+        if self.name == "cases":
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(self))
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "mkdir", mkdir)
+    out = tmp_path / "out"
+    with pytest.raises(CosimError) as e:
+        run_sweep(load_sweep(study("")), out, workers=1, progress=False)
+    assert str(e.value) == (f"study folder {out}: cannot write {out / 'cases'} "
+                            "(Read-only file system)")
+    assert not (out / folder_lock.FILE).exists()  # the lock was released

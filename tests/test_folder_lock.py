@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -117,6 +118,18 @@ def test_nested_locks_of_one_process_and_release_on_error(tmp_path):
     assert (tmp_path / FILE).exists()  # the outer holder still has it
     release(tmp_path, outer)
     assert not (tmp_path / FILE).exists()
+    with locked(tmp_path):  # another thread of this process: refused like another process
+        refused = []
+
+        def other():
+            try:
+                acquire(tmp_path)
+            except FolderBusy as e:
+                refused.append(str(e))
+        t = threading.Thread(target=other)
+        t.start()
+        t.join(10)
+        assert refused and "another thread of this process" in refused[0]
     with pytest.raises(RuntimeError), locked(tmp_path):
         raise RuntimeError("boom")
     assert not (tmp_path / FILE).exists()

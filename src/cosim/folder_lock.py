@@ -10,8 +10,8 @@ owner lives): the error says which file to remove. The lock is released at the e
 an error or SIGTERM/SIGHUP (turned into SystemExit while it is held, when nothing else handles
 them); after SIGKILL it is left behind and reclaimed as stale by the next run.
 
-A process may take the lock of a folder it already holds (nested calls): only the outermost
-release removes it. Only the folder itself is locked, not its parents, so a run into a
+A thread may take the lock of a folder it already holds (nested calls): only the outermost
+release removes it; another thread of the process is refused like another process. Only the folder itself is locked, not its parents, so a run into a
 subfolder of a locked folder (a sweep's cases) is not blocked.
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ from .errors import CosimError
 FILE = ".cosim.lock"
 UNREADABLE_GRACE = 10.0  # s: an empty/garbled lock younger than this is being written, not stale
 
-_held: dict[Path, list] = {}  # folder -> [token, depth] of the locks this process holds
+_held: dict[Path, list] = {}  # folder -> [token, depth, thread] of the locks this process holds
 
 
 class FolderBusy(CosimError):
@@ -90,7 +90,10 @@ def acquire(folder, what: str = "cosim run", note=None, kind: str = "results dir
     """
     folder = Path(folder).resolve()
     note = note or (lambda line: print(f"cosim: {line}", file=sys.stderr))
-    if folder in _held:  # this process holds it already (a nested call)
+    if folder in _held:  # this process holds it already: a nested call of the same thread
+        if _held[folder][2] != threading.get_ident():
+            raise FolderBusy(f"{kind} {folder} is in use by another thread of this process "
+                             f"(pid {os.getpid()}): one run per folder")
         _held[folder][1] += 1
         return _held[folder][0]
     path = folder / FILE
@@ -107,7 +110,7 @@ def acquire(folder, what: str = "cosim run", note=None, kind: str = "results dir
                 continue
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 f.write(json.dumps(owner, indent=2) + "\n")
-            _held[folder] = [token, 1]
+            _held[folder] = [token, 1, threading.get_ident()]
             return token
     except OSError as e:
         raise CosimError(f"{kind} {folder}: not writable, cannot take the lock {FILE} "

@@ -11,8 +11,9 @@ an error or SIGTERM/SIGHUP (turned into SystemExit while it is held, when nothin
 them); after SIGKILL it is left behind and reclaimed as stale by the next run.
 
 A thread may take the lock of a folder it already holds (nested calls): only the outermost
-release removes it; another thread of the process is refused like another process. Only the folder itself is locked, not its parents, so a run into a
-subfolder of a locked folder (a sweep's cases) is not blocked.
+release removes it; another thread of the process is refused like another process. Only the
+folder itself is locked, not its parents, so a run into a subfolder of a locked folder (a
+sweep's cases) is not blocked.
 """
 from __future__ import annotations
 

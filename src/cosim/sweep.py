@@ -259,7 +259,7 @@ def check_cases(sweep: Sweep, progress: bool = False) -> None:
     from .api import plan
     from .provenance import fmu_hashes, resolved_scenario
 
-    sweep.evaluate = None  # planned without a shared window; it is chosen from the plans
+    sweep.evaluate, sweep.notes = None, []  # planned without a shared window: chosen from the plans
     problems, planned = [], {}  # values key -> (resolved, fmus, geometry)
     bar = None
     if progress and len(sweep.cases) > 1:
@@ -297,15 +297,17 @@ def check_cases(sweep: Sweep, progress: bool = False) -> None:
             # inward to the µm: a window start rounded down would fall inside a transient
             sweep.evaluate = [math.ceil(x0 * 1e6) / 1e6, math.floor(x1 * 1e6) / 1e6]
             sweep.notes.append(f"every case is evaluated over the same {x1 - x0:.2f} m (leading "
-                               f"wheel from {x0:.2f} to {x1:.2f} m: after {why} of the fastest "
-                               "case, up to the end of the shortest; output.evaluate sets another)")
+                               f"wheel from {x0:.2f} to {x1:.2f} m: from the end of the latest "
+                               f"start transient ({why}) to the end of the shortest run; "
+                               "output.evaluate sets another)")
             if x1 - x0 < MIN_EVALUATED:
                 sweep.notes.append(f"warning: only {x1 - x0:.2f} m evaluated per case: run longer "
                                    "(\"simulation.distance\" in [set]) for indices worth comparing")
         else:
             sweep.notes.append("warning: the cases share no stretch of track after their start "
-                               "transients: each is evaluated over its own run, transient included "
-                               "(run longer: \"simulation.distance\" in [set])")
+                               "transients: each keeps its own default window (its run after the "
+                               "transient, or the whole run if shorter; run longer: "
+                               "\"simulation.distance\" in [set])")
     sweep.hashes = {}
     for case in sweep.cases:
         resolved, fmus, _ = planned[json.dumps(case.values, sort_keys=True, default=str)]

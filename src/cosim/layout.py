@@ -11,6 +11,9 @@ import csv
 import json
 from dataclasses import dataclass
 
+from .errors import ParameterError
+from .files import read_text
+
 # Monitor quantities of the track FMU by what a monitor point has (docs/structures.md).
 RAIL_QUANTITIES = ("rail.z", "rail.v", "rail.a", "slab.z", "slab.a", "fastener.F")
 STRESS_QUANTITIES = ("stress.xx", "stress.zz", "stress.xz", "stress.mises")
@@ -51,20 +54,23 @@ def layout_json(sc, problems: list[str]) -> str:
     if st is not None:
         st = {k: v for k, v in st.items() if v is not None}
         if "file" in st:
+            n0 = len(problems)
             points = read_settlement_csv(sc.path(st.pop("file")), problems)
             st.update(shape="points", points=points)
-        out["settlement"] = st
+            if len(problems) > n0:  # reported by the file's name: not again as points
+                st = None
+        if st is not None:
+            out["settlement"] = st
     return json.dumps(out)
 
 
 def read_settlement_csv(path, problems: list[str]) -> list[list[float]]:
     """[[x, s], ...] from a CSV with columns x [m], s [m] (a non-numeric first line is a header)."""
     where = "track.settlement.file"
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as e:
-        problems.append(f"{where} = {str(path)!r}: cannot be read ({e})")
+    try:  # a regular file of at most MAX_INPUT_BYTES: a FIFO or /dev/zero is refused unread
+        rows = list(csv.reader(read_text(path, where).splitlines()))
+    except ParameterError as e:
+        problems.append(str(e))
         return []
     points = []
     for n, row in enumerate(rows, 1):

@@ -13,7 +13,8 @@ from importlib import resources
 from pathlib import Path
 from string import Formatter
 
-from .errors import ScenarioError
+from .errors import ParameterError, ScenarioError
+from .files import MAX_SCENARIO_BYTES, check_input, read_input
 from .limits import TABLE as LIMITS
 from .limits import SizeLimits, check_sizes
 from .schema import (INVALID, REQUIRED, Array, Choice, Either, Flag, Integer, Key, Number, Pair,
@@ -440,16 +441,11 @@ def read_toml(path: str | Path | None) -> tuple[dict, str, Path]:
         text = resources.files("cosim").joinpath("data/default.toml").read_text()
         return tomllib.loads(text), "<default scenario>", Path.cwd()
     p = Path(path)
-    try:
-        if p.exists() and not p.is_file():  # a FIFO or /dev/zero would block or never end
-            raise ScenarioError(["cannot read the scenario file: not a regular file"], str(p))
-        with open(p, "rb") as f:
-            data = f.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise ScenarioError([f"cannot read the scenario file: {e.strerror}"], str(p)) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError([f"the scenario file is larger than {MAX_FILE_BYTES} bytes: a "
-                             "scenario is a short text file"], str(p))
+    try:  # a FIFO or /dev/zero would block or never end: refused unread
+        data = read_input(p, "scenario file", MAX_SCENARIO_BYTES)
+    except ParameterError as e:
+        raise ScenarioError([f"cannot read the scenario file: {e.rule}" + (
+            " (a scenario is a short text file)" if "bytes" in e.rule else "")], str(p)) from None
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
@@ -464,9 +460,6 @@ def read_toml(path: str | Path | None) -> tuple[dict, str, Path]:
     except RecursionError:
         raise ScenarioError(["not valid TOML: nested too deeply"], str(p)) from None
     return raw, str(p), p.resolve().parent
-
-
-MAX_FILE_BYTES = 10_000_000  # a scenario is a short text file; a huge one is a mistake
 
 
 def load_scenario(path: str | Path | None = None, overrides: dict | None = None,
@@ -507,9 +500,14 @@ def check_scenario(raw: dict, source: str = "<scenario>", base_dir: Path | None 
     sc.too_big = len(problems) > n0  # nothing may be built for it
     for section in ("train", "track"):
         value = data[section]["fmu"]
-        if value is not None and not sc.path(value).is_file():
-            problems.append(f"{section}.fmu = {value!r}: file not found "
-                            f"(looked for {sc.path(value)})")
+        if value is None:
+            continue
+        try:  # a regular file within limits.fmu_bytes (a zip is at most its contents' size)
+            check_input(sc.path(value), f"{section}.fmu", sc.limits.fmu_bytes,
+                        f"limits.fmu_bytes = {sc.limits.fmu_bytes}")
+        except ParameterError as e:
+            found = "file not found" if e.rule == "does not exist" else e.rule
+            problems.append(f"{section}.fmu = {value!r}: {found} (looked for {sc.path(value)})")
             sc.missing.add(section)
     if problems and not collect:
         raise ScenarioError(problems, source)

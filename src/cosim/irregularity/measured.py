@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import read_text
+from ..limits import DEFAULT
 from .base import RailIrregularity, bad, finite, positive
 
 CONVENTIONS = ("elevation", "deficit")
@@ -51,7 +53,7 @@ class MeasuredProfile(RailIrregularity):
     def from_csv(cls, path, position_column: int = 0, elevation_column: int = 1,
                  scale: float = 1.0, x_offset: float = 0.0, convention: str = "elevation",
                  dx: float | None = None, delimiter: str | None = None,
-                 max_samples: int | None = None) -> "MeasuredProfile":
+                 max_samples: int | None = None, max_bytes: int | None = None) -> "MeasuredProfile":
         """Read a profile from a CSV file.
 
         path: file with one row per point; lines starting with '#' and one header row
@@ -63,6 +65,7 @@ class MeasuredProfile(RailIrregularity):
             or 'deficit' (positive = lower, η = +scale·value).
         dx: resampling grid [m] (default: median spacing).
         max_samples: most grid points (None: no bound).
+        max_bytes: largest file [B] (None: limits.profile_file_bytes' default).
         Raises ValueError naming the file, the row and the problem.
         """
         path = Path(path)
@@ -75,7 +78,7 @@ class MeasuredProfile(RailIrregularity):
                 raise bad(name, c, "must be an integer >= 0")
         need = max(position_column, elevation_column) + 1
         xs, vs = [], []
-        for j, (lineno, line, cells) in enumerate(read_rows(path, delimiter)):
+        for j, (lineno, line, cells) in enumerate(read_rows(path, delimiter, max_bytes)):
             try:
                 xv, ev = float(cells[position_column]), float(cells[elevation_column])
             except (ValueError, IndexError):
@@ -97,19 +100,18 @@ class MeasuredProfile(RailIrregularity):
         return f"MeasuredProfile({self.source!r}, x=[{self.x[0]:g}, {self.x[-1]:g}] m, dx={self.dx:g} m)"
 
 
-def read_rows(path: Path, delimiter: str | None = None) -> list[tuple[int, str, list[str]]]:
+def read_rows(path: Path, delimiter: str | None = None,
+              max_bytes: int | None = None) -> list[tuple[int, str, list[str]]]:
     """The rows of a CSV file as (line number, line, stripped cells).
 
     Blank lines and lines starting with '#' are skipped; the delimiter (',' ';' tab or
     spaces) is sniffed from the second row (the first may be a header) unless given.
-    Raises ParameterError naming the file when it is missing, unreadable or empty.
+    Raises ParameterError naming the file when it is missing, not a regular file (a FIFO, a
+    device), larger than max_bytes [B] (default: limits.profile_file_bytes' default), unreadable
+    or empty (`cosim.files.read_text`).
     """
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise bad("file", str(path), "does not exist") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise bad("file", str(path), f"cannot be read as text ({e.__class__.__name__}: {e})") from None
+    bound = max_bytes or DEFAULT.profile_file_bytes
+    text = read_text(path, "file", bound, f"limits.profile_file_bytes = {bound}")
     rows = [(i + 1, line) for i, line in enumerate(text.splitlines())
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:

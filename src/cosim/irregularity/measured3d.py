@@ -43,7 +43,7 @@ class MeasuredTrack3D(TrackIrregularity3D):
     @classmethod
     def from_csv(cls, path, components=COMPONENTS, scale: float = 1.0, x_offset: float = 0.0,
                  convention: str = "elevation", dx: float | None = None,
-                 max_samples: int | None = None) -> "MeasuredTrack3D":
+                 max_samples: int | None = None, max_bytes: int | None = None) -> "MeasuredTrack3D":
         """Read the components from a CSV file whose first row names the columns.
 
         path: CSV (',' ';' tab or spaces; '#' lines skipped) with a header naming `x` and
@@ -67,7 +67,7 @@ class MeasuredTrack3D(TrackIrregularity3D):
         for name in components:
             if name not in COMPONENTS:
                 raise bad("components", components, f"{name!r} is not one of {', '.join(COMPONENTS)}")
-        rows = read_rows(path)
+        rows = read_rows(path, max_bytes=max_bytes)  # max_bytes [B]: as MeasuredProfile.from_csv
         lineno, line, header = rows[0]
         names = [_column_name(c) for c in header]
         wanted = ["x", *components]

@@ -32,6 +32,8 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ParameterError
+from ..files import check_input
+from ..limits import DEFAULT
 from ..schema import (REQUIRED, Array, Choice, Either, Integer, Key, Number, Pair, Report, Rule,
                       Table, Tables, Text, ge, non_negative, positive)
 from .collection import IrregularitySet
@@ -251,13 +253,12 @@ def _csv_path(v, ctx) -> Path:
     path = Path(v["file"])
     if not path.is_absolute() and ctx.get("base_dir") is not None:
         path = Path(ctx["base_dir"]) / path
-    limits = ctx.get("limits")
-    if path.exists() and not path.is_file():  # a directory, a FIFO or /dev/zero
-        raise ParameterError("file", str(path), "is not a regular file")
-    if limits is not None and path.is_file() and path.stat().st_size > limits.profile_file_bytes:
-        raise ParameterError("file", str(path), f"has {path.stat().st_size} bytes, at most "
-                             f"limits.profile_file_bytes = {limits.profile_file_bytes}")
-    return path
+    bound = _max_bytes(ctx)  # read_rows reads at most as much: the file cannot grow past it
+    return check_input(path, "file", bound, f"limits.profile_file_bytes = {bound}")
+
+
+def _max_bytes(ctx) -> int:
+    return (ctx.get("limits") or DEFAULT).profile_file_bytes
 
 
 def _max_samples(ctx):
@@ -269,7 +270,8 @@ def _build_measured(v, ctx):
     profile = MeasuredProfile.from_csv(
         _csv_path(v, ctx), position_column=v["position_column"],
         elevation_column=v["elevation_column"], scale=v["scale"], x_offset=v["x_offset"],
-        convention=v["convention"], dx=v["dx"], max_samples=_max_samples(ctx))
+        convention=v["convention"], dx=v["dx"], max_samples=_max_samples(ctx),
+        max_bytes=_max_bytes(ctx))
     _check_record(profile.x, {"a profile": profile.eta}, v, ctx, " deep")
     return profile
 
@@ -278,7 +280,8 @@ def _build_measured3d(v, ctx):
     """A MeasuredTrack3D; its vertical MeasuredProfile alone when that is all (a 2D run)."""
     track = MeasuredTrack3D.from_csv(
         _csv_path(v, ctx), components=v["components"], scale=v["scale"], x_offset=v["x_offset"],
-        convention=v["convention"], dx=v["dx"], max_samples=_max_samples(ctx))
+        convention=v["convention"], dx=v["dx"], max_samples=_max_samples(ctx),
+        max_bytes=_max_bytes(ctx))
     _check_record(track.x, {f"the {n} column": p.eta for n, p in track.profiles.items()}, v, ctx)
     return track.profiles["vertical"] if v["components"] == ["vertical"] else track
 

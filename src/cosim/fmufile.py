@@ -7,7 +7,8 @@ the archive's central directory declares are bounded (`cosim.limits`: total unco
 size, member count, compression ratio of a member), so a zip bomb is refused unread. The
 extraction writes no more than those declared sizes. The archive
 must hold a valid FMI 2.0 model description with a co-simulation interface and a binary for
-this platform. Any failure is an FMUError naming the file and the problem.
+this platform, and no member may be encrypted (zip flag bit 0: unreadable without a password).
+Any failure is an FMUError naming the file and the problem.
 
 The extraction directory is keyed by the SHA-256 of the file, so the same FMU is
 extracted once and reused by every later `open_fmu` (and by every instance of it);
@@ -27,7 +28,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from .errors import FMUError
+from .errors import FMUError, ParameterError
 
 _DONE = ".complete"  # marker written last: a directory without it is an interrupted extraction
 
@@ -75,6 +76,7 @@ def unsafe_member(info: zipfile.ZipInfo) -> str | None:
     return None
 
 
+_ENCRYPTED = 0x1  # general purpose flag bit 0 of a zip member: encrypted
 RATIO_MIN_BYTES = 1 << 20  # members smaller than 1 MiB may compress as well as they like
 
 
@@ -108,7 +110,7 @@ def archive_problems(infos: list[zipfile.ZipInfo], limits=None) -> list[str]:
 def inspect_fmu(path: Path, validate: bool = True, limits=None) -> tuple[object, list[str]]:
     """Check `path` without extracting it; returns (model description, member names).
 
-    Raises FMUError for: not a zip, an unsafe member, sizes beyond `limits`
+    Raises FMUError for: not a zip, an unsafe or encrypted member, sizes beyond `limits`
     (cosim.limits.SizeLimits; default: the defaults), no or invalid modelDescription.xml,
     no co-simulation interface, no binary for this platform. `validate` applies fmpy's
     schema and basic checks (as `fmpy.simulate_fmu` does); without it only an XML that
@@ -117,10 +119,16 @@ def inspect_fmu(path: Path, validate: bool = True, limits=None) -> tuple[object,
     import fmpy
     from fmpy import read_model_description
 
+    from .files import check_input
+    from .limits import DEFAULT
+
     path = Path(path)
     label = str(path)
-    if not path.is_file():
-        raise FMUError(f"{label}: no such file")
+    bound = (limits or DEFAULT).fmu_bytes  # a zip holds at most about its contents' size
+    try:  # a FIFO or a device would block zipfile or never end
+        check_input(path, "fmu", bound, f"limits.fmu_bytes = {bound}")
+    except ParameterError as e:
+        raise FMUError(f"{label}: " + ("no such file" if e.rule == "does not exist" else e.rule)) from None
     if not zipfile.is_zipfile(path):
         raise FMUError(f"{label}: not an FMU (not a zip archive)")
     try:
@@ -135,6 +143,10 @@ def inspect_fmu(path: Path, validate: bool = True, limits=None) -> tuple[object,
     if bad:
         raise FMUError(f"{label}: refused, member paths would escape the extraction directory: "
                        + "; ".join(bad))
+    locked = [i.filename for i in infos if i.flag_bits & _ENCRYPTED]
+    if locked:  # zipfile would ask for a password (RuntimeError) when reading them
+        raise FMUError(f"{label}: refused, encrypted member(s) {', '.join(map(repr, locked[:5]))}: "
+                       "an FMU must be a plain, unencrypted zip archive")
     names = [i.filename for i in infos]
     if "modelDescription.xml" not in names:
         raise FMUError(f"{label}: no modelDescription.xml in the archive")
@@ -201,7 +213,7 @@ def _extract(path: Path, cache: Path, target: Path) -> None:
                 raise
             shutil.rmtree(tmp, ignore_errors=True)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError,
-            NotImplementedError) as e:
+            NotImplementedError, RuntimeError) as e:  # RuntimeError: encrypted (refused earlier)
         shutil.rmtree(tmp, ignore_errors=True)  # a corrupt member (CRC, truncated) or a full disk
         raise FMUError(f"{path}: cannot be extracted ({e.__class__.__name__}: {e})") from None
     except BaseException:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from string import Formatter
 
 from .errors import FMUError
 from .interface import N_WHEELS, PLACEHOLDERS, ROLES, SIDES, SLOT_KEYS, Var, bindings
@@ -111,6 +112,8 @@ def check_fmu(path: Path, role: str, name_map: dict[str, str] | None = None,
     from fmpy.validation import validate_fmu
 
     verified = [] if verified is None else verified
+    if bad_map := map_problems(name_map):
+        return bad_map
     try:
         md, _ = inspect_fmu(Path(path), validate=False)  # lenient: report, don't refuse
     except FMUError as e:
@@ -129,6 +132,40 @@ def check_fmu(path: Path, role: str, name_map: dict[str, str] | None = None,
     if run and not problems:
         problems += run_probe(Path(path), role, name_map, verified)
     return problems
+
+
+def _fields(pattern: str) -> list[str] | str:
+    """The placeholder names of a name pattern, or why it is not one."""
+    try:
+        parsed = [(f, spec, conv) for _, f, spec, conv in Formatter().parse(pattern) if f is not None]
+    except ValueError as e:
+        return f"is not a valid name pattern ({e}; write a literal brace as {{{{ or }}}})"
+    if any(spec or conv for _, spec, conv in parsed):
+        return "a placeholder takes no format spec or conversion (write {i}, not {i:02d})"
+    return [f for f, _, _ in parsed]
+
+
+def map_problems(name_map: dict[str, str] | None) -> list[str]:
+    """Problems of a name map: every FMU name pattern may use only the placeholders its contract
+    name has ({i}, {k}, {j}, {s}); a concrete contract name maps to a concrete FMU name."""
+    out = []
+    for contract, fmu in (name_map or {}).items():
+        own = _fields(contract)
+        if isinstance(own, str):
+            out.append(f"map: {contract!r}: {own}")
+            continue
+        if bad := [f for f in own if f not in PLACEHOLDERS]:
+            out.append(f"map: {contract!r}: unknown placeholder {{{bad[0]}}} (the contract's "
+                       f"are {', '.join('{' + p + '}' for p in PLACEHOLDERS)})")
+            continue
+        theirs = _fields(fmu)
+        if isinstance(theirs, str):
+            out.append(f"map: {contract!r} = {fmu!r}: {theirs}")
+        elif bad := [f for f in theirs if f not in own]:
+            allowed = ", ".join("{" + f + "}" for f in own) or "none (a concrete name)"
+            out.append(f"map: {contract!r} = {fmu!r}: placeholder {{{bad[0]}}} is not in the "
+                       f"contract name (allowed: {allowed})")
+    return out
 
 
 PROBE_TIMEOUT = 120.0  # s: instantiating, initializing and stepping once; more is a hang

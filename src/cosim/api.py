@@ -65,18 +65,36 @@ def apply_dotted(raw: dict, overrides: dict, problems: list[str]) -> dict:
     Key paths are those of `--set` and of the error messages (`cosim.overrides`):
     `train.speed`, `irregularity.random[0].seed` (0-based), and inside `parameters` / `map` the
     rest of the path is one FMU name (`train.parameters.carbody.mass`). A table value merges
-    into the table it replaces (the other keys stay).
+    into the table it replaces (the other keys stay). None is refused (a problem), not taken as
+    "not given": an override that changes nothing is a mistake.
     """
     from .overrides import _set, split_path
     from .scenario import SCHEMA
 
     out = copy.deepcopy(raw)
     for key, value in overrides.items():
+        if (where := _none_in(value)) is not None:  # TOML has no null: None would mean "absent"
+            problems.append(f"{key}{where} = None: not a value (leave the key out for its default)")
+            continue
         parts = split_path(key, SCHEMA)
         why = parts if isinstance(parts, str) else _set(out, parts, copy.deepcopy(value))
         if why:
             problems.append(f"{key}: {why} (a key path is like irregularity.random[0].seed)")
     return out
+
+
+def _none_in(value, path: str = "") -> str | None:
+    """The key path (relative, "" for the value itself) of the first None inside value, or None."""
+    stack = [(value, path)]
+    while stack:
+        v, p = stack.pop()
+        if v is None:
+            return p
+        if isinstance(v, dict):
+            stack.extend((w, f"{p}.{k}") for k, w in v.items())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((w, f"{p}[{i}]") for i, w in enumerate(v))
+    return None
 
 
 def plan(scenario=None, *, source: str = "<dict>", base_dir=None, **overrides):

@@ -34,6 +34,8 @@ TABLE = Table([
 ])
 """The [limits] table (docs/scenario.md)."""
 
+CONTINUUM_KINDS = ("continuum", "transition")  # meshed kinds (as cosim.layout.CONTINUUM_KINDS)
+DEFAULT_CONTINUUM_ROWS = 12  # element rows of the default layer stack: 1 + 1 + 1 + 3 + 3 + 3
 MIN_BAY = 0.5  # m: the shortest fastener spacing assumed by the element estimate
 RECORD_CHANNELS_PER_WHEEL = 5  # F, z, x, rail z, irregularity (cosim.observer.WHEEL_QUANTITIES)
 RECORD_CHANNELS_PER_CAR = 16  # upper bound of the body channels a vehicle FMU reports
@@ -125,10 +127,13 @@ def _section_elements(sec: dict) -> float:
     spacing = _number(fastener.get("spacing"), MIN_BAY)
     rail = length / spacing * _number(sec.get("elements_per_bay"), 2)
     layers = sec.get("layers")
-    if not isinstance(layers, list):
+    if sec.get("kind") not in CONTINUUM_KINDS and not isinstance(layers, list):
         return rail
     dx = min(_number(sec.get("element_length"), 0.65), spacing)
-    rows = sum(_number(la.get("elements"), 1) if isinstance(la, dict) else 1 for la in layers)
+    if isinstance(layers, list):
+        rows = sum(_number(la.get("elements"), 1) if isinstance(la, dict) else 1 for la in layers)
+    else:  # the kind's default stack (fmus/track/tti_track/substructures/continuum.py)
+        rows = DEFAULT_CONTINUUM_ROWS
     return rail + (length / dx + 1) * rows
 
 

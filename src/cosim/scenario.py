@@ -18,8 +18,9 @@ from .files import MAX_SCENARIO_BYTES, check_input, read_input
 from .limits import TABLE as LIMITS
 from .limits import SizeLimits, check_sizes
 from .schema import (INVALID, REQUIRED, Array, Choice, Either, Flag, Integer, Key, Number, Pair,
-                     Report, Scalar, Table, Tables, Text, Type, at_least_one, between, ge, le,
-                     markdown, non_negative, positive)
+                     Report, Rule, Scalar, Table, Tables, Text, Type, at_least_one, between, ge,
+                     le, markdown, non_negative, positive)
+from .track_bounds import mesh_problems, preset_problems, section_problems
 
 SCHEMES = ("lagged", "gauss-seidel", "iterative", "exact")
 MODELS = ("2d", "3d")
@@ -130,19 +131,23 @@ SETTLEMENT = Table([
     Key("at", Choice(("base", "surface")), None, "", "base: the ground moves (every connection "
         "to it); surface: the tensionless supports on the subgrade surface open by s (default "
         "base)"),
-])
+], checks=(lambda c: _settlement(c),))
 MONITOR = Either((Number("m"), Table([
     Key("x", Number("m"), REQUIRED, "m", "position along the track"),
     Key("depth", Number("m", (non_negative,)), None, "m", "depth below the top of a continuum "
         "section: its stresses are recorded too"),
 ])), "must be a position x [m] or a table {x = ..., depth = ...}", name="a number or a table")
+WINDOW_MARGIN_WARN = 20.0  # m: 0.34 % wheel-force error there, ~1 % at 0 m (docs/window.md)
 WINDOW = Table([
     Key("length", Number("m", (positive,)), REQUIRED, "m", "window length: at least the "
         "train's length (first to last wheel) + 2 x margin + 2 m; at or above the track's "
         "length the whole track is integrated"),
-    Key("margin", Number("m", (non_negative,)), 40.0, "m", "every wheel stays at least this "
+    Key("margin", Number("m", (non_negative,), (Rule(
+        lambda v: v >= WINDOW_MARGIN_WARN, f"is below {WINDOW_MARGIN_WARN:g} m: the wheel forces "
+        "differ from a whole-line run by more than 0.3 % of the peak (about 1 % at 0 m; 40 m: "
+        "0.075 %, docs/window.md)"),)), 40.0, "m", "every wheel stays at least this "
         "far from the window's ends (40 m: wheel forces within 0.1 % of the peak of a whole-line "
-        "run on slab track, docs/window.md)"),
+        f"run on slab track, docs/window.md); below {WINDOW_MARGIN_WARN:g} m a warning"),
 ])
 NAME_MAP = Table(extra=_Pattern(non_empty=True), key_check=_placeholders)
 
@@ -245,8 +250,10 @@ WHEELRAIL = Table([
     _k("rail", str, "uic60", "", "rail profile: `uic60` (60E1) or `arc` (one crown arc of "
        "`crown_radius`, no gauge face: the gauge is then between the heads' centrelines)",
        choices=("uic60", "arc")),
-    _k("conicity", float, None, "1", "cone: its conicity λ (0.025 = 1:40)", positive, le(0.5)),
-    _k("crown_radius", float, None, "m", "arc: the crown radius", positive),
+    _k("conicity", float, None, "1", "cone: its conicity λ (0.025 = 1:40)", positive,
+       Rule(lambda v: v < 0.5, "must be < 0.5")),
+    _k("crown_radius", float, None, "m", "arc: the crown radius (more than the 36 mm half width "
+       "of the head)", positive, Rule(lambda v: v > 0.036, "must be > 0.036 (the head's half width)")),
     _k("mu", float, 0.3, "1", "wheel–rail friction coefficient (Shen–Hedrick–Elkins limit μN)",
        positive, le(1.0)),
     _k("gauge", float, 1.435, "m", "track gauge (uic60: between the gauge faces 14 mm below the "
@@ -294,6 +301,8 @@ def _track_layout(c) -> None:
             if c.ok(name) and c[name] not in (default, {}):
                 c.fail_key(name, "needs [[track.section]] (give the preset as one section, e.g. "
                            "kind = \"slab\", x = [0.0, 200.0])")
+        if c.ok("preset", "parameters"):
+            c.report.problems += preset_problems(c["preset"], c["parameters"])
         for i, m in enumerate(c["monitors"]):
             if m["depth"] is not None:
                 c.report.bad(f"{c.path}.monitors[{i}].depth", m["depth"], "a depth is for "
@@ -311,6 +320,8 @@ def _track_layout(c) -> None:
         if name in c.given:
             c.fail_key(name, "not used with [[track.section]]: each section has its own kind "
                        "and elements_per_bay")
+    for i, sec in enumerate(c.values["section"]):
+        c.report.problems += section_problems(sec, f"{c.path}.section[{i}]")
     end = c.values["section"][-1]["x"][1]
     from .layout import CONTINUUM_KINDS, SectionSpan, section_at
 
@@ -331,15 +342,48 @@ def _track_layout(c) -> None:
                "be left out")
 
 
+# A cone's conicity or an arc's radius stands in for a missing or bad one (reported) so that
+# the later stages (the contact table, the FMU probes) still run and report their problems.
+_STAND_IN = {"conicity": 0.025, "crown_radius": 0.3}
+
+
 def _wheelrail(c) -> None:
     """A cone needs its conicity, an arc its crown radius; neither is used otherwise."""
     for key, profile, value in (("conicity", "wheel", "cone"), ("crown_radius", "rail", "arc")):
         if not c.ok(profile):
             continue
-        if c[profile] == value and c[key] is None and c.ok(key):
-            c.fail_key(key, f"needed for {profile} = {value!r}")
+        if c[profile] == value and c[key] is None:
+            if c.ok(key):  # a bad value was reported by its own rule
+                c.fail_key(key, f"needed for {profile} = {value!r}")
+            c.values[key] = _STAND_IN[key]
         elif c[profile] != value and c[key] is not None:
             c.fail_key(key, f"only used with {profile} = {value!r}")
+
+
+def _settlement(c) -> None:
+    """One profile: x and value (linear, cosine), or points, or file (points); nothing unused."""
+    given = {k for k in ("x", "value", "points", "file") if k in c.given}
+    table = given & {"points", "file"}
+    if table == {"points", "file"}:
+        c.fail_key("file", "give points or file, not both (the file would replace the points)")
+    shape = c["shape"] if c.ok("shape") and "shape" in c.given else None
+    if table:
+        if shape in ("linear", "cosine"):
+            c.fail("shape", shape, f"{' and '.join(sorted(table))} need shape = \"points\" (or no "
+                   "shape): a linear or cosine profile is given by x and value")
+        for k in sorted(given & {"x", "value"}):
+            c.fail_key(k, f"not used with {' and '.join(sorted(table))} (the profile is the "
+                       "table of points)")
+        c.values["shape"] = "points"
+        return
+    if shape == "points":
+        c.fail_key("points", "needed for shape = \"points\" (or give file)")
+        return
+    for k, what in (("x", "where the settlement changes, [x0, x1] in m"),
+                    ("value", "the settlement at x0 and x1, [s0, s1] in m")):
+        if k not in given:
+            c.fail_key(k, f"needed for shape = {shape or 'cosine'!r}: {what} (or give points "
+                       "or file)")
 
 
 def _consistency(c) -> None:
@@ -497,6 +541,7 @@ def check_scenario(raw: dict, source: str = "<scenario>", base_dir: Path | None 
                   warnings=report.warnings, limits=SizeLimits.from_table(data["limits"]))
     n0 = len(problems)
     check_sizes(data, sc.limits, problems)
+    problems += mesh_problems(data["track"])
     sc.too_big = len(problems) > n0  # nothing may be built for it
     for section in ("train", "track"):
         value = data[section]["fmu"]

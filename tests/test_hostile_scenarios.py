@@ -161,3 +161,230 @@ def test_a_third_party_vehicle_is_run_by_validate(folder, vehicle_fmu):
                                      swap_value_references("wheel[1].x", "wheel[1].z"))
     assert_problem(prepare, folder, f'[train]\nfmu = "{swapped}"\n',
                    "train.fmu: wheel[1].x = 0 m at t = 0, the contract needs x_start = 50 m")
+
+
+# --- issue 23, part 3: the hostile probe's findings, one test each ---------------------------
+SECTIONS = '[simulation]\nend_time = 0.01\n[track]\ngravity = true\n[[track.section]]\nkind = "slab"\nx = [0.0, 200.0]\n'
+
+
+def returns_fast(fn, *args, timeout=60.0):
+    """fn(*args) in a thread: its result or exception, failing the test if it has not ended within
+    `timeout` s (a hang: a FIFO blocks its reader for ever, /dev/zero never ends)."""
+    import threading
+
+    out = {}
+
+    def target():
+        try:
+            out["value"] = fn(*args)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller
+            out["error"] = e
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(timeout)
+    assert not t.is_alive(), f"{fn.__name__} still running after {timeout} s: a hang"
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
+
+
+@pytest.mark.parametrize("target", ["fifo", "/dev/zero", "dir"])
+def test_every_file_a_scenario_names_is_refused_unread_unless_regular(tmp_path, target):
+    """Settlement CSV, measured CSV (2D and 3D reader), FMU, scenario: one reader, no hang."""
+    import time
+
+    from cosim.errors import CosimError
+    from cosim.fmufile import inspect_fmu
+    from cosim.irregularity.measured import read_rows
+    from cosim.layout import read_settlement_csv
+
+    path = {"fifo": tmp_path / "f.csv", "dir": tmp_path / "d", "/dev/zero": "/dev/zero"}[target]
+    if target == "fifo":
+        os.mkfifo(path)
+    elif target == "dir":
+        path.mkdir()
+    rule = "is not a regular file"
+    t0 = time.monotonic()
+    problems: list[str] = []
+    assert returns_fast(read_settlement_csv, path, problems) == []
+    assert problems == [f"track.settlement.file = {str(path)!r}: {rule} "
+                        f"({ {'fifo': 'a FIFO (named pipe)', 'dir': 'a directory', '/dev/zero': 'a character device'}[target]})"]
+    with pytest.raises(CosimError, match=f"file = .*: {rule}"):
+        returns_fast(read_rows, path)
+    with pytest.raises(CosimError, match=rule):
+        returns_fast(inspect_fmu, path)
+    with pytest.raises(ScenarioError, match=rule):
+        returns_fast(load_scenario, path)
+    problems = []
+    returns_fast(lambda: check_scenario_({"train": {"fmu": str(path)}}, problems))
+    assert any(p.startswith(f"train.fmu = {str(path)!r}: {rule}") for p in problems), problems
+    assert time.monotonic() - t0 < 5.0  # refused unread: milliseconds (5 s: a loaded CI machine)
+
+
+def check_scenario_(raw, problems):
+    from cosim.scenario import check_scenario
+
+    return check_scenario(raw, problems=problems)
+
+
+def test_a_file_over_its_bound_is_refused_unread(tmp_path, monkeypatch):
+    """The bound is one constant (files.MAX_INPUT_BYTES); lowered here to keep the file small."""
+    from cosim import files
+    from cosim.layout import read_settlement_csv
+
+    monkeypatch.setattr(files, "MAX_INPUT_BYTES", 100)
+    monkeypatch.setattr(files.read_text, "__defaults__", (100, ""))
+    p = tmp_path / "big.csv"
+    p.write_text("x,s\n" + "".join(f"{i}.0,0.001\n" for i in range(50)))
+    problems: list[str] = []
+    read_settlement_csv(p, problems)
+    assert problems == [f"track.settlement.file = {str(p)!r}: has {p.stat().st_size} bytes, at most 100"]
+
+
+def test_a_settlement_fifo_in_a_scenario_is_a_problem_named_by_key(folder):
+    os.mkfifo(folder / "s.csv")
+    text = SECTIONS + '[track.settlement]\nfile = "s.csv"\n'
+    (folder / "s.toml").write_text(text)
+    with pytest.raises(ScenarioError) as e:
+        returns_fast(prepare, folder / "s.toml", timeout=300)
+    assert e.value.problems == [f"track.settlement.file = {str(folder / 's.csv')!r}: is not a "
+                                "regular file (a FIFO (named pipe))"]  # once: not again as points
+
+
+def test_a_continuum_element_of_ten_microns_is_refused_before_anything_is_built(tmp_path):
+    """element_length = 1e-5 m on 29.9 m of the default 12-row stack: 3.6e7 elements (the count
+    missed it: no `layers` given) and below the 1 cm minimum; refused from the scenario alone."""
+    text = ('[[track.section]]\nkind = "slab"\nx = [0.0, 59.8]\n[[track.section]]\n'
+            'kind = "continuum"\nx = [59.8, 89.7]\nelement_length = 1e-5\n'
+            '[[track.section]]\nkind = "slab"\nx = [89.7, 200.2]\n')
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    problems: list[str] = []
+    sc = returns_fast(load_scenario, p, None, problems, timeout=10)
+    assert sc.too_big  # nothing may be built for it
+    assert "track.section[1].element_length = 1e-05: gives continuum elements of 1e-05 m, at least 0.01 m" in problems[1]
+    # 29.9 m / 1e-5 m + 1 grid lines x 12 rows + 46 bays x 2 rail elements = 3.588e7
+    assert "track.section[1]: about 3.59e+07 rail and continuum elements" in problems[0]
+
+
+HOSTILE_23 = [
+    # settlement combinations that were silently reinterpreted
+    (SECTIONS + '[track.settlement]\nshape = "cosine"\npoints = [[0.0, 0.0], [100.0, 0.01]]\n',
+     'track.settlement.shape = \'cosine\': points need shape = "points" (or no shape)'),
+    (SECTIONS + '[track.settlement]\npoints = [[0.0, 0.0], [100.0, 0.01]]\nfile = "s.csv"\n',
+     "track.settlement.file: give points or file, not both"),
+    (SECTIONS + '[track.settlement]\nvalue = [0.0, 0.02]\n',
+     "track.settlement.x: needed for shape = 'cosine': where the settlement changes"),
+    (SECTIONS + '[track.settlement]\nx = [50.0, 60.0]\n',
+     "track.settlement.value: needed for shape = 'cosine'"),
+    (SECTIONS + '[track.settlement]\nshape = "points"\n', 'track.settlement.points: needed for shape = "points"'),
+    (SECTIONS + '[track.settlement]\nfile = "s.csv"\nx = [50.0, 60.0]\n', "track.settlement.x: not used with file"),
+    # a stiffness absurd for a section as for the preset (1e3 x either side of the typical value)
+    (SECTIONS.replace('x = [0.0, 200.0]\n', 'x = [0.0, 200.0]\nfastener = {stiffness = 1e300}\n'),
+     "track.section[0].fastener.stiffness = 1e+300: must be in [6e+04, 6e+10] N/m"),
+    ('[track.parameters]\n"fastener.stiffness" = 1e30\n',
+     'track.parameters."fastener.stiffness" = 1e+30: must be in [6e+04, 6e+10] N/m'),
+    (SECTIONS.replace('kind = "slab"', 'kind = "ballast"') + '[track.settlement]\nx = [0.0, 1.0]\nvalue = [0.0, 0.0]\n',
+     None),  # a plain ballast section with a settlement: accepted
+    (SECTIONS.replace('x = [0.0, 200.0]\n', 'x = [0.0, 200.0]\nsubgrade_stiffness = 1e4\n'),
+     "track.section[0].subgrade_stiffness = 10000.0: must be in [3.09e+05, 3.09e+11] N/m2"),
+    ('[track.parameters]\n"fastener.spacing" = 0.01\n[track]\nelements_per_bay = 4\n',
+     'track.parameters."fastener.spacing" = 0.01: gives rail elements (fastener.spacing / elements_per_bay) of 0.0025 m'),
+    # 3D profiles: a missing or bad radius reported (it was lost to a TypeError)
+    ('[simulation]\nmodel = "3d"\n[wheelrail]\nwheel = "cone"\n', "wheelrail.conicity: needed for wheel = 'cone'"),
+    ('[simulation]\nmodel = "3d"\n[wheelrail]\nwheel = "cone"\nconicity = 0.5\n', "wheelrail.conicity = 0.5: must be < 0.5"),
+    ('[simulation]\nmodel = "3d"\n[wheelrail]\nrail = "arc"\ncrown_radius = 0.01\n',
+     "wheelrail.crown_radius = 0.01: must be > 0.036"),
+]
+
+
+@pytest.mark.parametrize("text, fragment", HOSTILE_23, ids=[(c[1] or "accepted")[:40] for c in HOSTILE_23])
+def test_issue23_scenario_problems(tmp_path, text, fragment):
+    (tmp_path / "s.csv").write_text("x,s\n0,0\n100,0.01\n")
+    if fragment is None:
+        p = tmp_path / "s.toml"
+        p.write_text(text)
+        load_scenario(p)
+    else:
+        assert_problem(load_scenario, tmp_path, text, fragment)
+
+
+def test_3d_cone_without_conicity_is_a_scenario_problem_through_the_plan(tmp_path):
+    """Through the whole 3D plan (contact table, FMU probes): the schema's problem arrives, no
+    TypeError from the profile (the stand-in conicity lets the plan run on)."""
+    for text, fragment in HOSTILE_23[-3:]:
+        assert_problem(prepare, tmp_path, '[simulation]\nend_time = 0.01\n' + text.replace(
+            '[simulation]\nmodel = "3d"\n', '[simulation]\nmodel = "3d"\nscheme = "iterative"\n')
+            .replace("[simulation]\nmodel", "model"), fragment)
+
+
+def test_a_window_margin_of_zero_is_warned(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text("[track]\nlength = 400.0\n[track.window]\nlength = 125.0\nmargin = 0.0\n")
+    assert any(w.startswith("track.window.margin = 0.0: is below 20 m: the wheel forces differ")
+               for w in load_scenario(p).warnings)
+    p.write_text("[track]\nlength = 400.0\n[track.window]\nlength = 125.0\nmargin = 20.0\n")
+    assert not load_scenario(p).warnings
+
+
+def test_a_none_override_in_the_python_api_is_a_problem():
+    from cosim.api import plan
+
+    with pytest.raises(ScenarioError) as e:
+        plan(None, **{"train.speed": None, "track": {"margin": None}})
+    assert "train.speed = None: not a value (leave the key out for its default)" in e.value.problems
+    assert "track.margin = None: not a value (leave the key out for its default)" in e.value.problems
+
+
+@pytest.mark.parametrize("mapping, fragment", [
+    ("wheel[{i}].F=F_{q}", "map: 'wheel[{i}].F' = 'F_{q}': placeholder {q} is not in the contract name (allowed: {i})"),
+    ("wheel[{i}].F=F_{", "map: 'wheel[{i}].F' = 'F_{': is not a valid name pattern"),
+    ("wheel[{i}].F=F_{0}", "placeholder {0} is not in the contract name"),
+    ("wheel[{i}].F=F_{i:02d}", "a placeholder takes no format spec or conversion"),
+    ("wheel[{q}].F=F_{q}", "map: 'wheel[{q}].F': unknown placeholder {q}"),
+    ("speed=v_{i}", "map: 'speed' = 'v_{i}': placeholder {i} is not in the contract name (allowed: none"),
+])
+def test_cosim_check_map_with_a_bad_placeholder(tmp_path, capsys, mapping, fragment):
+    """Was a KeyError/ValueError/IndexError traceback from str.format; now a problem (exit 1)."""
+    from cosim.cli import main
+
+    fmu = tmp_path / "x.fmu"
+    fmu.write_bytes(b"not read: the map is checked first")
+    assert main(["check", str(fmu), "--role", "vehicle", "--map", mapping]) == 1
+    assert fragment in capsys.readouterr().out
+
+
+def encrypted(src, dst, member: str):
+    """A copy of the FMU with the zip encryption flag (bit 0) set on the members named like `member`."""
+    import struct
+    import zipfile
+
+    b = bytearray(src.read_bytes())
+    with zipfile.ZipFile(src) as z:
+        for info in z.infolist():
+            if member in info.filename:
+                b[info.header_offset + 6] |= 1  # the local header's flags
+    i = b.find(b"PK\x01\x02")
+    while i >= 0:  # the central directory's entries
+        n = struct.unpack("<H", b[i + 28:i + 30])[0]
+        if member in b[i + 46:i + 46 + n].decode():
+            b[i + 8] |= 1
+        i = b.find(b"PK\x01\x02", i + 4)
+    dst.write_bytes(bytes(b))
+    return dst
+
+
+@pytest.mark.parametrize("member", ["binaries/", "modelDescription.xml"])
+def test_an_encrypted_fmu_is_refused_by_validate_and_check(folder, vehicle_fmu, member, capsys):
+    """An encrypted binary was a RuntimeError traceback from zipfile in `cosim validate`."""
+    from cosim.check import check_fmu
+    from cosim.cli import main
+
+    fmu = encrypted(vehicle_fmu, folder / "enc.fmu", member)
+    (folder / "s.toml").write_text('[simulation]\nend_time = 0.01\n[train]\nfmu = "enc.fmu"\n')
+    assert main(["validate", str(folder / "s.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "refused, encrypted member(s)" in err and "Traceback" not in err
+    assert any("an FMU must be a plain, unencrypted zip archive" in p
+               for p in check_fmu(fmu, "vehicle", run=False))

@@ -270,3 +270,127 @@ def test_plans_with_hostile_values(changes):
     for (section, key), value in changes:
         over.setdefault(section, {})[key] = value
     clean(prepare, None, over)
+
+
+# --- issue 23: sections, settlement, 3D keys (scenario-level surfaces only) -------------------
+SECTION_KINDS = ["rigid", "slab", "ballast", "double_block", "bridge", "continuum", "transition"]
+SECTION_VALUES = {  # plausible values per key, so that a hostile value is not the only thing checked
+    "elements_per_bay": [1, 2, 4, 10**9],
+    "element_length": [0.65, 0.325, 1e-5, 1e-2, 1e3],
+    "fastener": [{"stiffness": 6e7}, {"stiffness": 1e300}, {"spacing": 0.65}, {"spacing": 1e-6},
+                 {"stiffness": 6e7, "damping": 4.77e4, "spacing": 0.6}, {"bogus": 1.0}],
+    "layers": [[{"thickness": 0.3, "E": 3e10, "nu": 0.2, "rho": 2500.0, "elements": 2}], [], [1.0]],
+    "mortar_stiffness": [1.895e11, 1e300, 5e-324], "subgrade_stiffness": [3.2e8, 1e-300, 1e30],
+    "ballast_stiffness": [1.8e8, 1e30], "interface_stiffness": [2.3e10, 0.0],
+    "bearing": [{"stiffness": 1.25e9}, {"stiffness": 1e30}], "span": [31.5, 1e-9, 1e9],
+    "abutment": ["left", "right", "middle"], "name": ["a", "", 3],
+}
+SETTLEMENT_VALUES = {
+    "shape": ["linear", "cosine", "points", "sine"],
+    "x": [[50.0, 60.0], [60.0, 50.0], [0.0, 1e300], [1.0]],
+    "value": [[0.0, 0.02], [0.0, 1e3], [0.0]],
+    "points": [[[0.0, 0.0], [100.0, 0.01]], [[0.0, 0.0]], [[1.0, 0.0], [0.0, 0.0]], [[0.0, "a"], [1.0, 2.0]]],
+    "file": ["s.csv", "fifo.csv", "missing.csv", "bin.csv", "/dev/zero", "."],
+    "at": ["base", "surface", "middle"],
+}
+GOOD_SETTLEMENTS = [{"x": [50.0, 60.0], "value": [0.0, 0.02]}, {"file": "s.csv"},
+                    {"shape": "points", "points": [[0.0, 0.0], [100.0, 0.01]]}]
+WHEELRAIL_VALUES = {
+    "wheel": ["s1002", "cone", "worn"], "rail": ["uic60", "arc"], "conicity": [0.025, 0.5, -1.0, 1e-9],
+    "crown_radius": [0.3, 0.01, 1e9], "mu": [0.3, 0.0, 2.0], "gauge": [1.435, 1.0, 10.0],
+    "flange_back_spacing": [1.36, 2.0], "cant": [0.025, 0.2], "table_range": [0.012, 0.05, 1.0],
+    "table_step": [1e-4, 1e-6], "young": [2.1e11, 1e300], "poisson": [0.3, 0.5],
+}
+
+
+def plausible_or_hostile(draw, table: dict, key: str):
+    """Mostly (3 in 4) one of the key's listed values, else any value."""
+    return draw(st.sampled_from(table[key]) if key in table and draw(st.integers(0, 3)) else values)
+
+
+@st.composite
+def sections(draw):
+    """One to three sections end to end from x = 0 (sometimes with a gap or overlap), each with
+    up to three keys of plausible or hostile values."""
+    ends = sorted(draw(st.lists(st.sampled_from([20.0, 59.8, 89.7, 100.0, 114.7, 200.0, 200.2]),
+                                min_size=1, max_size=3, unique=True)))
+    out, x0 = [], 0.0
+    for x1 in ends:
+        t = {"kind": draw(st.sampled_from(SECTION_KINDS + ["bricks"])), "x": [x0, x1]}
+        for k in draw(st.lists(st.sampled_from(list(SECTION_VALUES) + ["kind", "x"]), max_size=3)):
+            t[k] = plausible_or_hostile(draw, SECTION_VALUES, k)
+        out.append(t)
+        x0 = x1 if draw(st.integers(0, 9)) else x1 + 1.0
+    return out
+
+
+def partial_table(draw, table: dict, max_size: int = 4) -> dict:
+    """Some of the table's keys (rarely an unknown one, "zz")."""
+    keys = list(table) + (["zz"] if not draw(st.integers(0, 7)) else [])
+    return {k: plausible_or_hostile(draw, table, k)
+            for k in draw(st.lists(st.sampled_from(keys), max_size=max_size, unique=True))}
+
+
+@st.composite
+def structure_scenarios(draw):
+    """A scenario whose track is sections (with gravity, settlement, monitors) or whose model is
+    3D (with a [wheelrail] table), the other sections left to their defaults."""
+    raw: dict = {"simulation": {"end_time": 0.01}}
+    if draw(st.booleans()):
+        track = raw["track"] = {"section": draw(sections() if draw(st.integers(0, 4)) else values)}
+        if draw(st.booleans()):
+            track["gravity"] = draw(st.sampled_from([True, False]) | values)
+        if draw(st.booleans()):  # a valid profile with some keys added or changed
+            track["settlement"] = {**draw(st.sampled_from(GOOD_SETTLEMENTS)),
+                                   **partial_table(draw, SETTLEMENT_VALUES, 2)}
+        if draw(st.booleans()):
+            track["monitors"] = draw(st.lists(st.sampled_from([75.0, {"x": 75.0, "depth": 1.2}, -1.0,
+                                                                {"x": 1e300}]), max_size=2))
+    else:
+        raw["simulation"]["model"] = draw(st.sampled_from(["3d"] * 6 + ["2d", "4d"]))
+        raw["wheelrail"] = partial_table(draw, WHEELRAIL_VALUES)
+        if draw(st.booleans()):
+            raw["simulation"]["scheme"] = draw(st.sampled_from(["exact", "iterative", "lagged"]))
+        if draw(st.booleans()):
+            raw.setdefault("track", {})["lateral"] = {"fastener.stiffness": draw(
+                st.sampled_from([2.94e7, 1e300, -1.0, "stiff"]))}
+    return raw
+
+
+@pytest.fixture(scope="module")
+def structure_dir(tmp_path_factory):
+    """The files a settlement may name: a CSV, a binary file, a FIFO."""
+    d = tmp_path_factory.mktemp("structures")
+    (d / "s.csv").write_text("x,s\n0.0,0.0\n100.0,0.01\n200.0,0.01\n")
+    (d / "bin.csv").write_bytes(bytes(range(256)))
+    os.mkfifo(d / "fifo.csv")
+    return d
+
+
+@budget(300)
+@given(structure_scenarios())
+def test_sections_settlement_and_3d_keys_never_raise_anything_but_clean_errors(structure_dir, raw):
+    """Schema stage and the master's layout text (it reads the settlement CSV: a FIFO or
+    /dev/zero must be refused, not read): a Scenario or a clean error, nothing else."""
+    from cosim.layout import layout_json
+
+    problems: list[str] = []
+    sc = check_scenario(raw, "<fuzz>", structure_dir, problems)  # collecting: never raises
+    assert all(isinstance(p, str) and p for p in problems)
+    clean(check_scenario, raw, "<fuzz>", structure_dir)
+    if not problems and sc["track"]["section"]:
+        found: list[str] = []
+        text = layout_json(sc, found)
+        assert isinstance(text, str) and all(isinstance(p, str) for p in found)
+
+
+@budget(12)
+@given(structure_scenarios())
+def test_plans_of_sections_and_3d_scenarios(structure_dir, raw):
+    """Through the FMU stages (the track FMU's layout checks, the 3D contact table and probes):
+    a plan or a ScenarioError. A few cases: each probe instantiates FMUs."""
+    from cosim.master import plan_run
+
+    problems: list[str] = []
+    sc = check_scenario(raw, "<fuzz>", structure_dir, problems)
+    clean(plan_run, sc, problems)

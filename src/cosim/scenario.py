@@ -313,7 +313,8 @@ def _track_layout(c) -> None:
         c.fail_key("section", "an empty array: give at least one [[track.section]] or leave it out")
         c.values["section"] = None
         return
-    c.values["section"] = [t for _, t, _ in sections]
+    # an entry that is not a table is reported and left out (the others still reach the FMU)
+    c.values["section"] = [t for _, t, _ in sections if t is not INVALID] or None
     if not all(ok for _, _, ok in sections):
         return
     for name in ("preset", "elements_per_bay"):

@@ -115,19 +115,21 @@ SECTION = Table([
     Key("elements_per_bay", Integer((at_least_one,)), None, "", "rail elements per fastener bay "
         "(default 2)"),
     Key("fastener", Table(extra=Nested()), None, "", "`stiffness` [N/m], `damping` [N.s/m], "
-        "`spacing` [m] per rail seat (default: the kind's fastener)"),
+        "`spacing` [m] per rail seat (default: the kind's fastener); stiffness in [6e4, 6e10] "
+        "N/m, spacing / elements_per_bay at least 1 cm (src/cosim/track_bounds.py)"),
 ], extra=Nested())  # + the kind's own keys, checked by the track FMU (docs/structures.md)
 SETTLEMENT = Table([
     Key("shape", Choice(("linear", "cosine", "points")), None, "", "profile shape (default "
-        "cosine)"),
-    Key("x", Pair("m"), None, "m", "[x0, x1]: where the settlement changes (linear, cosine)"),
+        "cosine; points when points or file is given)"),
+    Key("x", Pair("m"), None, "m", "[x0, x1]: where the settlement changes (linear, cosine: "
+        "required with value)"),
     Key("value", Array(Number("m"), max_len=2, min_len=2), None, "m", "[s0, s1]: settlement at "
-        "x0 and x1, downward positive (constant beyond)"),
+        "x0 and x1, downward positive (constant beyond; required with x)"),
     Key("points", Array(Array(Number(), max_len=2, min_len=2)), None, "m", "[[x, s], ...] for "
-        "shape = points (linear between, constant beyond)"),
+        "shape = points (linear between, constant beyond); not with file, x or value"),
     Key("file", Text(non_empty=True), None, "", "CSV of the settlement profile: columns x [m] "
         "and s [m] (downward positive), a header line allowed; relative to the scenario file "
-        "(then shape = \"points\")"),
+        "(then shape = \"points\"); a regular file of at most 64 MiB; not with points, x or value"),
     Key("at", Choice(("base", "surface")), None, "", "base: the ground moves (every connection "
         "to it); surface: the tensionless supports on the subgrade surface open by s (default "
         "base)"),

@@ -189,43 +189,41 @@ def returns_fast(fn, *args, timeout=60.0):
     return out.get("value")
 
 
-@pytest.mark.parametrize("target", ["fifo", "/dev/zero", "dir"])
-def test_every_file_a_scenario_names_is_refused_unread_unless_regular(tmp_path, target):
-    """Settlement CSV, measured CSV (2D and 3D reader), FMU, scenario: one reader, no hang."""
+@pytest.mark.parametrize("target, kind", [("fifo", "a FIFO (named pipe)"),
+                                          ("/dev/zero", "a character device"), ("dir", "a directory")])
+def test_every_file_a_scenario_names_is_refused_unread_unless_regular(tmp_path, target, kind):
+    """Settlement CSV, measured CSV (the 2D and 3D reader), FMU, scenario: one reader, no hang."""
     import time
 
     from cosim.errors import CosimError
     from cosim.fmufile import inspect_fmu
     from cosim.irregularity.measured import read_rows
     from cosim.layout import read_settlement_csv
+    from cosim.scenario import check_scenario
 
     path = {"fifo": tmp_path / "f.csv", "dir": tmp_path / "d", "/dev/zero": "/dev/zero"}[target]
     if target == "fifo":
         os.mkfifo(path)
     elif target == "dir":
         path.mkdir()
-    rule = "is not a regular file"
+    rule = f"is not a regular file ({kind})"
     t0 = time.monotonic()
     problems: list[str] = []
     assert returns_fast(read_settlement_csv, path, problems) == []
-    assert problems == [f"track.settlement.file = {str(path)!r}: {rule} "
-                        f"({ {'fifo': 'a FIFO (named pipe)', 'dir': 'a directory', '/dev/zero': 'a character device'}[target]})"]
-    with pytest.raises(CosimError, match=f"file = .*: {rule}"):
+    assert problems == [f"track.settlement.file = {str(path)!r}: {rule}"]
+    with pytest.raises(CosimError) as e:
         returns_fast(read_rows, path)
-    with pytest.raises(CosimError, match=rule):
+    assert str(e.value) == f"file = {str(path)!r}: {rule}"
+    with pytest.raises(CosimError) as e:
         returns_fast(inspect_fmu, path)
-    with pytest.raises(ScenarioError, match=rule):
+    assert str(e.value) == f"{path}: {rule}"
+    with pytest.raises(ScenarioError) as e:
         returns_fast(load_scenario, path)
+    assert e.value.problems == [f"cannot read the scenario file: {rule}"]
     problems = []
-    returns_fast(lambda: check_scenario_({"train": {"fmu": str(path)}}, problems))
-    assert any(p.startswith(f"train.fmu = {str(path)!r}: {rule}") for p in problems), problems
-    assert time.monotonic() - t0 < 5.0  # refused unread: milliseconds (5 s: a loaded CI machine)
-
-
-def check_scenario_(raw, problems):
-    from cosim.scenario import check_scenario
-
-    return check_scenario(raw, problems=problems)
+    returns_fast(check_scenario, {"train": {"fmu": str(path)}}, "<s>", None, problems)
+    assert problems == [f"train.fmu = {str(path)!r}: {rule} (looked for {path})"]
+    assert time.monotonic() - t0 < 5.0  # refused unread: milliseconds (5 s: a loaded machine)
 
 
 def test_a_file_over_its_bound_is_refused_unread(tmp_path, monkeypatch):

@@ -386,3 +386,24 @@ def test_an_encrypted_fmu_is_refused_by_validate_and_check(folder, vehicle_fmu, 
     assert "refused, encrypted member(s)" in err and "Traceback" not in err
     assert any("an FMU must be a plain, unencrypted zip archive" in p
                for p in check_fmu(fmu, "vehicle", run=False))
+
+
+@pytest.mark.parametrize("k", [6e4, 6e10])  # the bounds of fastener.stiffness (track_bounds.py)
+def test_the_stiffness_bounds_keep_the_static_rail_exact(k):
+    """At either bound the FE rail on discrete fasteners still matches the independent
+    flexibility solution (tests/test_track_static.py: closed-form beam + spring reactions).
+    Measured over a fastener: 2.5e-10 relative at 6e10 N/m, 2.3e-7 at 6e12, 1.6e-4 at 1e16
+    (rounding grows with k s^3 / EI); the slab preset's matrix is singular at 1e30."""
+    from test_track_static import F0, discrete_beam
+    from tti_track import TrackModel, preset
+
+    from cosim.track_bounds import FASTENER, STIFFNESS_FACTOR
+
+    assert k in (FASTENER / STIFFNESS_FACTOR, FASTENER * STIFFNESS_FACTOR)
+    p = preset("rigid", length=40.0, **{"fastener.stiffness": k})
+    for x in (20.15, 20.15 + 0.5 * p.fastener.spacing):  # over fastener 31, mid-bay
+        m = TrackModel(p)
+        m.static_solve([x], [F0])
+        z_ref, _ = discrete_beam(p, x, x)
+        # Hermite elements are exact at nodes: only rounding (2.5e-10 measured) is left; 1e-8 margin
+        assert m.rail_response([x])[0][0] == pytest.approx(z_ref, rel=1e-8)

@@ -4,12 +4,14 @@ The FMU checks each parameter's type and sign; these rules catch values that are
 absurd, the same for a `[[track.section]]` as for the single preset's `track.parameters`:
 
 - a stiffness must lie within `STIFFNESS_FACTOR` of its typical value (the FMU's default for
-  that kind, cited in fmus/track/tti_track/substructures/*.py). A support 1e300 times stiffer
-  than the rail clamps it, the assembled matrix loses the rail's own bending terms to rounding
-  (at 1e30 the preset's static solve finds it singular; at 1e300 a run went on to 220 kN wheel
-  forces and loss of contact). Three decades either way spans every real pad, ballast and
-  subgrade (rail pads 2e7-5e8 N/m) and keeps the stiffest support within ~3e3 x the rail's
-  bending stiffness over one bay, EI/s^3 = 2.4e7 N/m for CHN60 on 0.65 m.
+  that kind, cited in fmus/track/tti_track/substructures/*.py). A support far stiffer than the
+  rail clamps it and the assembled matrix loses the rail's own bending terms to rounding: at
+  1e30 N/m the slab preset's static solve finds it singular, at 1e300 a section ran on to
+  220 kN wheel forces and loss of contact. Three decades either way spans every real pad,
+  ballast and subgrade (rail pads 2e7-5e8 N/m); the stiffest fastener allowed, 6e10 N/m, is
+  2.5e3 x the rail's bending stiffness over one bay (EI/s^3 = 2.41e7 N/m, CHN60 on 0.65 m), and
+  there the static rail still matches an independent flexibility solution to 2.5e-10 (1.6e-4
+  at 1e16; tests/test_hostile_scenarios.py).
 - an element must be at least `MIN_ELEMENT` long: the rail's (fastener spacing /
   elements_per_bay) and a continuum's (`element_length`). The element count is bounded
   separately (`cosim.limits`, limits.track_elements).

@@ -23,7 +23,9 @@ from __future__ import annotations
 from .schema import join, problem
 
 STIFFNESS_FACTOR = 1e3
-MIN_ELEMENT = 0.01  # m: S waves in the softest subgrade (Vs ~ 120 m/s) travel 1.2 cm per 1e-4 s step
+# m: 65 x finer than the continuum's default 0.65 m, itself within 0.1 % (rail deflection) of a
+# mesh 8 x finer (ContinuumParams); a shorter element is a typo in units, not a study
+MIN_ELEMENT = 0.01
 
 FASTENER = 6.0e7  # N/m per rail seat: the CRTS II fastener (slab; double block 3.75e7, ballast 7.8e7)
 TYPICAL = {  # kind -> {key path in the section: (typical value, unit)}
@@ -66,8 +68,9 @@ def stiffness_rule(value, typical: float, unit: str) -> str | None:
 
 def _element_rule(value, what: str) -> str | None:
     if _number(value) and 0 < value < MIN_ELEMENT:
-        return (f"gives {what} of {value:.3g} m, at least {MIN_ELEMENT:g} m (a finer mesh resolves "
-                "nothing a step of 1e-4 s carries; limits.track_elements bounds their number)")
+        return (f"gives {what} of {value:.3g} m, at least {MIN_ELEMENT:g} m (65 x finer than the "
+                "default 0.65 m, which is within 0.1 % of a mesh 8 x finer; limits.track_elements "
+                "bounds their number)")
     return None
 
 

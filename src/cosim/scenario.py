@@ -365,11 +365,13 @@ def _wheelrail(c) -> None:
 
 def _settlement(c) -> None:
     """One profile: x and value (linear, cosine), or points, or file (points); nothing unused."""
-    given = {k for k in ("x", "value", "points", "file") if k in c.given}
+    # written, and not None (the Python API's "not given"); a bad value counts as written
+    given = {k for k in ("x", "value", "points", "file")
+             if k in c.given and (c[k] is not None or k in c.bad)}
     table = given & {"points", "file"}
     if table == {"points", "file"}:
         c.fail_key("file", "give points or file, not both (the file would replace the points)")
-    shape = c["shape"] if c.ok("shape") and "shape" in c.given else None
+    shape = c["shape"] if c.ok("shape") else None
     if table:
         if shape in ("linear", "cosine"):
             c.fail("shape", shape, f"{' and '.join(sorted(table))} need shape = \"points\" (or no "

@@ -38,6 +38,7 @@ from pathlib import Path
 
 from .api import apply_dotted
 from .errors import CosimError, ScenarioError
+from .progress import progress_bar
 
 SWEEP_KEYS = {"scenario", "mode", "samples", "seed", "timeseries", "vary", "set"}
 VOLATILE = ("wall_time_s", "real_time_factor")  # summary entries that differ between runs
@@ -263,9 +264,7 @@ def check_cases(sweep: Sweep, progress: bool = False) -> None:
     problems, planned = [], {}  # values key -> (resolved, fmus, geometry)
     bar = None
     if progress and len(sweep.cases) > 1:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(sweep.cases), unit="case", desc="checking", dynamic_ncols=True)
+        bar = progress_bar(len(sweep.cases), "case")
     for case in sweep.cases:
         if bar:
             bar.update(1)
@@ -579,9 +578,7 @@ def _run_on(client, sweep: Sweep, cases: list[Case], out: Path, progress: bool,
         futures[f] = case
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(cases), unit="case", dynamic_ncols=True)
+        bar = progress_bar(len(cases), "case")
     try:
         for future in as_completed(futures):
             case = futures[future]

@@ -1,12 +1,15 @@
 """Cost per macro step against line length and train length, with the moving track window.
 
-    python benchmarks/scale.py [--distance M] [--window M]
+    python benchmarks/scale.py [--distance M] [--window M] [--window1 M] [--repeat N]
+        [--warm-up STEPS] [--clock wall|cpu]
 
 Co-simulation through the FMUs (default scenario otherwise: slab track, 350 km/h, exact
-scheme, irregularity and monitor as in the default). Each case runs twice, over `distance` and
-over 3 x `distance`; the difference of the wall times over the difference of the steps is the
-cost per macro step without the set-up (assembly of a 20 km line takes seconds, building the
-FMUs more). Prints microseconds per step and the issue-10 ratios:
+scheme, irregularity and monitor as in the default). Only the stepping loop is timed: us per
+macro step is the mean over the steps of a travel of --distance m after its first --warm-up
+(benchmarks/looptime.py); the set-up (FMU instantiation and parameters, a 20 km line's assembly,
+initialization and the static start) is reported apart. The four cases run interleaved, A B C D
+and again, --repeat rounds; each ratio is taken from one round's two runs, and its median,
+range and interquartile range over the rounds are printed. The issue-10 ratios:
 
 - one car on a 20 km line with a 125 m window against one car on the whole 200 m line (same
   travel): <= 1.2;
@@ -17,29 +20,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
-from cosim.master import prepare, run_scenario
+from cosim.master import prepare
 
-
-def us_per_step(over: dict, distance: float) -> float:
-    walls, steps = [], []
-    for d in (distance, 3 * distance):
-        sim = {**over.get("simulation", {}), "distance": d}
-        plan = prepare(None, {**over, "simulation": sim,
-                              "output": {"plots": False, "hdf5": False}})
-        t0 = time.perf_counter()
-        run_scenario(plan, write=False)
-        walls.append(time.perf_counter() - t0)
-        steps.append(plan.n_steps)
-    return 1e6 * (walls[1] - walls[0]) / (steps[1] - steps[0])
+import looptime  # benchmarks/looptime.py (this script's folder is on sys.path)
 
 
-def case(length: float, cars: int, window: float | None) -> dict:
+def case(length: float, cars: int, window: float | None, distance: float) -> dict:
     track = {"length": length, "monitors": [60.0]}
     if window:
         track["window"] = {"length": window}
-    return {"train": {"cars": cars, "car_spacing": 25.0}, "track": track}
+    return {"train": {"cars": cars, "car_spacing": 25.0}, "track": track,
+            "simulation": {"distance": distance}, "output": {"plots": False, "hdf5": False}}
 
 
 def main() -> None:
@@ -49,25 +41,52 @@ def main() -> None:
                     help="window length [m] (default 300: eight cars need 277)")
     ap.add_argument("--window1", type=float, default=125.0,
                     help="window length [m] of the one-car 20 km case (default 125)")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved rounds (default 3)")
+    ap.add_argument("--warm-up", type=int, default=20, help="first steps left out (default 20)")
+    ap.add_argument("--clock", choices=looptime.CLOCKS, default="wall", help=looptime.CLOCK_HELP)
     args = ap.parse_args()
     d, w, w1 = args.distance, args.window, args.window1
-    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; travel {d:g} and "
-          f"{3 * d:g} m, windows with the 40 m margin")
+    print(f"load average (1 / 5 / 15 min) at the start: {looptime.load()}")
     rows = {
-        "1 car, 200 m line, whole line": case(200.0, 1, None),
-        f"1 car, 20 km line, {w1:g} m window": case(20000.0, 1, w1),
-        f"1 car, 10 km line, {w:g} m window": case(10000.0, 1, w),
-        f"8 cars, 10 km line, {w:g} m window": case(10000.0, 8, w),
+        "1 car, 200 m line, whole line": case(200.0, 1, None, d),
+        f"1 car, 20 km line, {w1:g} m window": case(20000.0, 1, w1, d),
+        f"1 car, 10 km line, {w:g} m window": case(10000.0, 1, w, d),
+        f"8 cars, 10 km line, {w:g} m window": case(10000.0, 8, w, d),
     }
-    us = {}
-    for name, over in rows.items():
-        us[name] = us_per_step(over, d)
-        print(f"  {name:<34}{us[name]:9.0f} us/step")
+    plans = {name: prepare(None, over) for name, over in rows.items()}  # builds the FMUs
+    timer = looptime.LoopTimer(args.clock, args.warm_up)
+    timer.run(prepare(None, case(200.0, 1, None, 1.0)))  # extract the FMUs, warm the caches
+    runs = {name: [] for name in rows}
+    for _ in range(args.repeat):
+        for name, plan in plans.items():
+            runs[name].append(timer.run(plan))
+    steps = {name: plan.n_steps for name, plan in plans.items()}
+    print(f"{os.cpu_count()} cores; {args.clock} clock; travel {d:g} m ({min(steps.values())} "
+          f"steps), us per macro step = mean over the steps after the first {args.warm_up}; "
+          f"windows with the 40 m margin; {args.repeat} interleaved rounds; median [min-max] over "
+          "the rounds")
+    print(f"  {'case':<36}{'us/step':>20}{'set-up [s]':>20}")
+    for name, ts in runs.items():
+        print(f"  {name:<36}{looptime.show([t.us_per_step for t in ts]):>20}"
+              f"{looptime.show([t.setup for t in ts], '.2f'):>20}")
+        err = ts[-1].outcome.error
+        if err is not None:
+            print(f"    stopped: {err}")
     names = list(rows)
-    r_line = us[names[1]] / us[names[0]]
-    r_wheels = us[names[3]] / us[names[2]]
-    print(f"20 km (window) / 200 m (whole line): {r_line:.2f} (target <= 1.2)")
-    print(f"32 wheels / 4 wheels (10 km, same window): {r_wheels:.2f} (target <= 8.5)")
+
+    def ratio(a: str, b: str) -> str:
+        return looptime.show([x.us_per_step / y.us_per_step for x, y in zip(runs[a], runs[b])],
+                             ".2f", iqr=True)
+
+    print(f"20 km (window) / 200 m (whole line): {ratio(names[1], names[0])} (target <= 1.2)")
+    print(f"32 wheels / 4 wheels (10 km, same window): {ratio(names[3], names[2])} "
+          "(target <= 8.5)")
+    print("set-up parts [s], median [min-max]:")
+    for name, ts in runs.items():
+        parts = ", ".join(f"{k} {looptime.show([t.parts[k] for t in ts], '.2f')}"
+                          for k in ts[0].parts)
+        print(f"  {name:<36}{parts}")
+    print(f"load average (1 / 5 / 15 min) at the end: {looptime.load()}")
 
 
 if __name__ == "__main__":

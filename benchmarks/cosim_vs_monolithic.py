@@ -21,6 +21,7 @@ import argparse
 
 import numpy as np
 
+from cosim.errors import CosimError
 from cosim.master import prepare
 from cosim.reference import Monolithic
 
@@ -73,6 +74,7 @@ def main() -> None:
     default = plan.scheme
     schemes = args.schemes.split(",") if args.schemes else \
         [default] + [s for s in OTHERS if s != default]
+    schemes = list(dict.fromkeys(schemes))  # a scheme twice: use --repeat instead
     plans = {s: prepare(None, {"simulation": {**sim, "scheme": s}}) for s in schemes}
     dt = plan.scenario["simulation"]["dt"]
     clock = looptime.CLOCKS[args.clock]
@@ -131,4 +133,7 @@ def main() -> None:
 
 if __name__ == "__main__":
     np.seterr(all="ignore")  # lagged coupling may ring; its numbers are still printed
-    main()
+    try:
+        main()
+    except CosimError as e:  # a bad --schemes or --distance: the message, not a traceback
+        raise SystemExit(f"error: {e}") from None

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from cosim.errors import CosimError
 from cosim.master import prepare
 
 import looptime  # benchmarks/looptime.py (this script's folder is on sys.path)
@@ -90,4 +91,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except CosimError as e:  # e.g. a window too short for the train: the message only
+        raise SystemExit(f"error: {e}") from None

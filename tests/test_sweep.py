@@ -262,9 +262,14 @@ def test_a_binary_sweep_file_is_a_clear_error(tmp_path, capsys):
 
 
 def test_a_read_only_study_folder_is_a_clear_error(study, tmp_path, monkeypatch, capsys):
-    # tests run as root, which chmod does not stop: the file system's refusal is simulated
-    def refuse(*a, **k):
-        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+    # tests run as root, which chmod does not stop: the file system's refusal is simulated for
+    # the study folder's lock only (the scenario files are still read, through the same os.open)
+    real_open = os.open
+
+    def refuse(path, *a, **k):
+        if os.path.basename(path) == folder_lock.FILE:
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+        return real_open(path, *a, **k)
 
     monkeypatch.setattr(folder_lock.os, "open", refuse)
     out = tmp_path / "ro"

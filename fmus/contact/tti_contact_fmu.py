@@ -212,7 +212,10 @@ class TtiContact(Fmi2Slave):
                 "profile": profile, "has_model": self._model is not None}
 
     def _set_fmu_state(self, state):
-        try:
+        try:  # a deserialized state is checked against this instance's own before it is used
+            mine = self._get_fmu_state()
+            tti_state.check_keys(state, mine)
+            tti_state.check_like(state, mine)
             self.G, self.irregularity_file = state["G"], state["irregularity_file"]
             self.F_init = np.array(state["F_init"], copy=True)
             self.inputs = {k: np.array(v, copy=True) for k, v in state["inputs"].items()}
@@ -223,8 +226,7 @@ class TtiContact(Fmi2Slave):
                 profile = None if p is None else RailProfile(p[0].copy(), p[1].copy(), source=p[2])
                 self._model, self._model_key = ContactModel(self.G, profile), state["model_key"]
             self._out = None
-        except (TTIError, KeyError, TypeError, ValueError) as err:  # never raise into pythonfmu
+        except (TTIError, KeyError, TypeError, ValueError, AttributeError) as err:  # never raise
             self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
 
-    _fmu_state_to_bytes = staticmethod(tti_state.to_bytes)
-    _fmu_state_from_bytes = staticmethod(tti_state.from_bytes)
+    _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes

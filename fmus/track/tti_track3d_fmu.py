@@ -261,6 +261,10 @@ class TtiTrack3D(TrackFacade, Fmi2Slave):
         self._stale = self._mon_stale = True
 
     # ------------------------------------------------------------------ FMU state (every array)
+    _STATE_KEYS = ("settings", "lateral", "inputs", "step_x", "step_e", "monitor_x",
+                   "monitor_depth", "start_speed", "step_size", "model", "error")
+    _STATE_ARRAYS = ("inputs", "step_x", "step_e", "monitor_x", "monitor_depth")
+
     def _get_fmu_state(self):
         return {"settings": self.settings.state(), "lateral": dict(self.lateral_explicit),
                 "inputs": {q: a.copy() for q, a in self.inputs.items()},

@@ -268,13 +268,15 @@ class TrackFacade(DirectReals):
         return True
 
     def _set_fmu_state(self, state):
-        try:
+        try:  # a deserialized state is checked before it is used (the model checks its shapes);
+            # not against _get_fmu_state(): that evaluates the lazy outputs, changing the next step
+            tti_state.check_keys(state, self._STATE_KEYS)
+            tti_state.check_arrays(state, self._STATE_ARRAYS)
             self._restore(state)
-        except (TTIError, ValueError, KeyError) as err:  # never raise into pythonfmu (see above)
+        except (TTIError, ValueError, KeyError, TypeError, AttributeError) as err:  # never raise (above)
             self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
 
-    _fmu_state_to_bytes = staticmethod(tti_state.to_bytes)
-    _fmu_state_from_bytes = staticmethod(tti_state.from_bytes)
+    _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes
 
 
 def report_layout_warnings(fmu, spec) -> None:

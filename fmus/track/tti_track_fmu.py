@@ -263,6 +263,12 @@ class TtiTrack(TrackFacade, Fmi2Slave):
         self._stale = self._mon_stale = True
 
     # ------------------------------------------------------------------ FMU state (every array)
+    _STATE_KEYS = ("step_x", "stale", "settings", "contact_x", "contact_F", "contact_z",
+                   "contact_v", "monitor_x", "monitor_depth", "monitor_out", "model", "error",
+                   "window", "peak")
+    _STATE_ARRAYS = ("step_x", "contact_x", "contact_F", "contact_z", "contact_v", "monitor_x",
+                     "monitor_depth", "monitor_out")
+
     def _get_fmu_state(self):
         return {
             "step_x": self._step_x.copy(), "stale": (self._stale, self._mon_stale),

@@ -29,8 +29,9 @@ try:
     import tti_errors  # noqa: F401  inside the FMU every module sits flat in resources/
 except ImportError:  # pythonfmu's builder first imports this script from the source tree
     sys.path.append(str(Path(__file__).resolve().parents[1] / "common"))
+import tti_state
 from tti_errors import DivergenceError, ParameterError, TTIError
-from tti_vehicle3d import LOCAL_DOFS, N_WHEELSETS, SIDES, Vehicle3D
+from tti_vehicle3d import LOCAL_DOFS, N_WHEELSETS, SIDES, SuspensionElement, Vehicle3D
 from tti_vehicle3d_params import (CAR_PARAMETERS_3D, DEFAULT_SET_3D, FIELD_NAMES_3D,
                                   PARAMETER_SETS_3D, Vehicle3DParams)
 from tti_vehicle_facade import VehicleFacade
@@ -351,3 +352,6 @@ class TtiVehicle3D(VehicleFacade, Fmi2Slave):
               "contact_stiffness", "lateral_contact_stiffness", "creep_damping", "_W", "_z_init",
               "_v_init", "_t", "_initialized", "_car", "_X0", "_V0", "_integ", "_cache", "_out",
               "_failure", "_logged")
+    # serialized as data: these model classes travel as their attributes, nothing else does
+    _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks(
+        Vehicle3DParams, Vehicle3D, SuspensionElement, ZhaiIntegrator)

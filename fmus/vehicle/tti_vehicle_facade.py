@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
+
 from pythonfmu.fmi2slave import Fmi2Causality, Fmi2Status, Fmi2Variability, Real, String
 
 import tti_state
@@ -159,12 +161,46 @@ class VehicleFacade:
         self._t = float(start_time)
 
     # -- FMU state: every internal array, restored bit-exactly ------------------------------
+    # (each FMU class sets _fmu_state_to_bytes/_from_bytes = tti_state.hooks(its model classes))
     def _get_fmu_state(self):
         return copy.deepcopy({k: getattr(self, k) for k in self._STATE})
 
     def _set_fmu_state(self, state):
+        try:  # a deserialized state is checked whole before any of it is used
+            tti_state.check_keys(state, self._STATE)
+            tti_state.check_like(state, {k: getattr(self, k) for k in self._STATE})
+            if state["_integ"] is not None:
+                _check_integrator(state["_integ"])
+        except (tti_state.StateError, TTIError, TypeError, AttributeError) as err:
+            self.log(f"fmi2SetFMUstate: {err}", Fmi2Status.error)
+            return
         for k, v in copy.deepcopy(state).items():
             setattr(self, k, v)
 
-    _fmu_state_to_bytes = staticmethod(tti_state.to_bytes)
-    _fmu_state_from_bytes = staticmethod(tti_state.from_bytes)
+
+def _check_integrator(integ) -> None:
+    """The integrator of a restored state: its arrays fit one another (the compiled kernel
+    reads them through raw pointers, so a state with mismatched sizes must never reach it)."""
+    from tti_vehicle_zhai import ZhaiIntegrator
+
+    if not isinstance(integ, ZhaiIntegrator):
+        raise tti_state.StateError(f"state._integ: a {type(integ).__name__}, not a ZhaiIntegrator")
+    n = np.size(getattr(integ, "X", None))
+    shapes = {"X": (n,), "V": (n,), "A_prev": (n,), "_g": (n,), "_inv_m": (n,), "_ones": (n,),
+              "_MinvK": (n, n), "_MinvC": (n, n)}
+    for name, shape in shapes.items():
+        a = getattr(integ, name, None)
+        if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != shape:
+            raise tti_state.StateError(f"state._integ.{name}: must be a float64 array of shape "
+                                       f"{shape} (the integrator has {n} DOFs)")
+    w = getattr(integ, "_wheel", None)
+    if not isinstance(w, np.ndarray) or w.dtype.kind not in "iu" or w.ndim != 1 \
+            or (w.size and not (0 <= w.min() and w.max() < n)):
+        raise tti_state.StateError(f"state._integ._wheel: must be DOF indices in 0..{n - 1}")
+    mw = getattr(integ, "_inv_mw", None)
+    if not isinstance(mw, np.ndarray) or mw.dtype != np.float64 or mw.shape != w.shape:
+        raise tti_state.StateError(f"state._integ._inv_mw: must be {w.size} float64 values")
+    for name in ("dt", "psi", "phi", "contact_stiffness"):
+        v = getattr(integ, name, None)
+        if not isinstance(v, float) or not np.isfinite(v):
+            raise tti_state.StateError(f"state._integ.{name} = {v!r}: must be a finite float")

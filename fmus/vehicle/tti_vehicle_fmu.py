@@ -37,6 +37,7 @@ try:
     import tti_errors  # noqa: F401  inside the FMU every module sits flat in resources/
 except ImportError:  # pythonfmu's builder first imports this script from the source tree
     sys.path.append(str(Path(__file__).resolve().parents[1] / "common"))
+import tti_state
 from tti_errors import DivergenceError, ParameterError, TTIError
 from tti_vehicle_facade import VehicleFacade
 from tti_vehicle_params import (CAR_PARAMETERS, DEFAULT_SET, FIELD_NAMES, PARAMETER_SETS,
@@ -276,3 +277,5 @@ class TtiVehicle(VehicleFacade, Fmi2Slave):
     _STATE = ("parameter_set", "_explicit", "speed", "x_start", "psi", "phi", "gravity",
               "contact_stiffness", "_F", "_z_init", "_v_init", "_t", "_initialized", "_model",
               "_X0", "_V0", "_integ", "_cache", "_out", "_failure", "_logged")
+    # serialized as data: these model classes travel as their attributes, nothing else does
+    _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks(VehicleParams, CarModel, ZhaiIntegrator)

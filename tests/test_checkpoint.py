@@ -1,9 +1,9 @@
 """Checkpoint and resume: a run stopped by SIGTERM and resumed ends bit-identical to an
-uninterrupted run; a resume with another scenario, FMU build or no checkpoint is refused."""
+uninterrupted run; a resume with another scenario, FMU build or no checkpoint is refused.
+(tests/test_checkpoint_safety.py: payloads that must not run, tampered fields, a full disk.)"""
 from __future__ import annotations
 
 import json
-import pickle
 import signal
 import subprocess
 import sys
@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
+from cosim.checkpoint import FILE, content_hash
 from cosim.cli import main
 
 SCENARIO = """
@@ -44,11 +45,11 @@ def test_resume_after_sigterm_is_bit_identical(tmp_path):
     path.write_text(SCENARIO)
     a, b = tmp_path / "A", tmp_path / "B"
     assert main(["run", str(path), "-o", str(a), "-q"]) == 0
-    assert not (a / "checkpoint.pkl").exists()  # a finished run leaves no checkpoint
+    assert not (a / FILE).exists()  # a finished run leaves no checkpoint
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(path), "-o", str(b),
                              "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not (b / "checkpoint.pkl").exists():  # the first periodic checkpoint: mid-run
+    while not (b / FILE).exists():  # the first periodic checkpoint: mid-run
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
@@ -65,7 +66,7 @@ def test_resume_after_sigterm_is_bit_identical(tmp_path):
         for name in fa["channels"]:
             np.testing.assert_array_equal(fa["channels"][name][:], fb["channels"][name][:])
     assert _summary(a) == _summary(b)
-    assert not (b / "checkpoint.pkl").exists()
+    assert not (b / FILE).exists()
 
 
 def test_resume_is_refused_with_the_reason(tmp_path, capsys):
@@ -76,8 +77,8 @@ def test_resume_is_refused_with_the_reason(tmp_path, capsys):
                     + "[[irregularity.welded_joint]]\nposition = 45.0\ndepth = 2e-3\nlength = 1.0\n")
     out = tmp_path / "out"
     assert main(["run", str(path), "-o", str(out), "-q"]) == 3
-    ckpt = out / "checkpoint.pkl"
-    assert ckpt.is_file() and pickle.loads(ckpt.read_bytes())["step"] >= 300
+    ckpt = out / FILE
+    assert ckpt.is_file() and meta(ckpt)["step"] >= 300
     capsys.readouterr()
 
     def refused(*extra, folder=out):
@@ -91,12 +92,35 @@ def test_resume_is_refused_with_the_reason(tmp_path, capsys):
     assert main(["run", str(path), "-o", str(out), "-q", "--resume", "--set",
                  "output.hdf5=false"]) == 3
     assert "resuming from step" in capsys.readouterr().err
-    state = pickle.loads(ckpt.read_bytes())
-    state["identity"]["fmus"]["track"] = "0" * 64  # as if written by another track build
-    ckpt.write_bytes(pickle.dumps(state))
+    def other_build(m):
+        m["identity"]["fmus"]["track"] = "0" * 64  # as if written by another track build
+
+    rewrite(ckpt, meta_edit=other_build)
     assert "another build of the track FMU" in refused()
-    ckpt.write_bytes(b"not a pickle")
+    ckpt.write_bytes(b"not a checkpoint")
     assert "not a readable checkpoint" in refused()
+
+
+def meta(path) -> dict:
+    """The JSON document of a checkpoint."""
+    with np.load(path, allow_pickle=False) as f:
+        return json.loads(f["meta"].tobytes().decode())
+
+
+def rewrite(path, meta_edit=None, arrays_edit=None, rehash=True) -> None:
+    """Change a checkpoint as a hostile editor would; `rehash`: with a matching content hash."""
+    with np.load(path, allow_pickle=False) as f:
+        members = {k: f[k] for k in f.files}
+    m = json.loads(members["meta"].tobytes().decode())
+    if meta_edit:
+        meta_edit(m)
+    members["meta"] = np.frombuffer(json.dumps(m).encode(), dtype=np.uint8)
+    if arrays_edit:
+        arrays_edit(members)
+    if rehash:
+        members["sha256"] = np.frombuffer(content_hash(members).encode(), dtype=np.uint8)
+    with open(path, "wb") as f:
+        np.savez(f, **members)
 
 
 def test_no_checkpoint_is_written_without_an_output_folder(tmp_path):

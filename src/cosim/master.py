@@ -498,7 +498,7 @@ def _run_caught(plan: Plan, out_dir: Path, progress: bool, write: bool, stop,
 
         start, wall_before, started_static = 0, 0.0, now.static
         if resume is not None:  # the state after step `start` of the interrupted run
-            start, now, scheme, ringing, wall_before = restore(resume, io, rec)
+            start, now, wall_before = restore(resume, io, rec, scheme, ringing)
         every = sc["output"]["checkpoint_every"]
         ckpt = Checkpointer(out_dir / FILE if write else None, plan, system, scheme, rec, ringing,
                             stop, max(1, round(every / sim["dt"])) if every else None,

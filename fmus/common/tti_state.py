@@ -254,14 +254,20 @@ def check_keys(state, expected) -> None:
                                                    unknown and f"unknown {unknown!r}"])))
 
 
-def check_arrays(state: dict, names) -> None:
-    """The fields `names` of a state must be 1-axis float64 arrays, or dicts of them."""
-    for k in names:
+def check_arrays(state: dict, mine: dict) -> None:
+    """The fields of a state named in `mine` must be float64 arrays of the shapes of `mine`'s
+    (the instance's own arrays, sized by the build), or dicts of them with the same keys."""
+    for k, own in mine.items():
         v = state[k]
-        for sub, a in (v.items() if isinstance(v, dict) else [(None, v)]):
-            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1:
-                where = f"state.{k}" + ("" if sub is None else f"[{sub!r}]")
-                raise StateError(f"{where}: must be a 1-axis float64 array")
+        if isinstance(own, dict):
+            if not isinstance(v, dict) or set(v) != set(own):
+                raise StateError(f"state.{k}: must be a dict with the keys {sorted(own)}")
+            pairs = [(f"state.{k}[{q!r}]", v[q], own[q]) for q in own]
+        else:
+            pairs = [(f"state.{k}", v, own)]
+        for where, a, ref in pairs:
+            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != ref.shape:
+                raise StateError(f"{where}: must be a float64 array of shape {ref.shape}")
 
 
 def check_like(state: dict, template: dict, where: str = "state") -> None:

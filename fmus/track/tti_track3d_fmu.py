@@ -263,7 +263,8 @@ class TtiTrack3D(TrackFacade, Fmi2Slave):
     # ------------------------------------------------------------------ FMU state (every array)
     _STATE_KEYS = ("settings", "lateral", "inputs", "step_x", "step_e", "monitor_x",
                    "monitor_depth", "start_speed", "step_size", "model", "error")
-    _STATE_ARRAYS = ("inputs", "step_x", "step_e", "monitor_x", "monitor_depth")
+    _STATE_ARRAYS = {"inputs": "inputs", "step_x": "_step_x", "step_e": "_step_e",
+                     "monitor_x": "monitor_x", "monitor_depth": "monitor_depth"}  # -> attribute
 
     def _get_fmu_state(self):
         return {"settings": self.settings.state(), "lateral": dict(self.lateral_explicit),

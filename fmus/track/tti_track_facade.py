@@ -271,9 +271,10 @@ class TrackFacade(DirectReals):
         try:  # a deserialized state is checked before it is used (the model checks its shapes);
             # not against _get_fmu_state(): that evaluates the lazy outputs, changing the next step
             tti_state.check_keys(state, self._STATE_KEYS)
-            tti_state.check_arrays(state, self._STATE_ARRAYS)
+            tti_state.check_arrays(state, {k: getattr(self, a)
+                                           for k, a in self._STATE_ARRAYS.items()})
             self._restore(state)
-        except (TTIError, ValueError, KeyError, TypeError, AttributeError) as err:  # never raise (above)
+        except (TTIError, ValueError, KeyError, TypeError, AttributeError) as err:  # never raise
             self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
 
     _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes

@@ -266,8 +266,9 @@ class TtiTrack(TrackFacade, Fmi2Slave):
     _STATE_KEYS = ("step_x", "stale", "settings", "contact_x", "contact_F", "contact_z",
                    "contact_v", "monitor_x", "monitor_depth", "monitor_out", "model", "error",
                    "window", "peak")
-    _STATE_ARRAYS = ("step_x", "contact_x", "contact_F", "contact_z", "contact_v", "monitor_x",
-                     "monitor_depth", "monitor_out")
+    _STATE_ARRAYS = {"step_x": "_step_x", "contact_x": "contact_x", "contact_F": "contact_F",
+                     "contact_z": "contact_z", "contact_v": "contact_v", "monitor_x": "monitor_x",
+                     "monitor_depth": "monitor_depth", "monitor_out": "monitor_out"}  # -> attribute
 
     def _get_fmu_state(self):
         return {

@@ -1,4 +1,4 @@
-"""Checkpoint and resume: a run's whole state in `DIR/checkpoint.npz`, data only, written atomically.
+"""Checkpoint and resume: a run's whole state in `DIR/checkpoint.npz`, data only, atomic.
 
 A checkpoint holds, after macro step n: the serialized state of every FMU instance
 (fmi2SerializeFMUstate: data-only bytes, fmus/common/tti_state.py), the exchange at t_n, the
@@ -139,7 +139,8 @@ class Checkpointer:
             arrays["scheme.Cr"] = np.array(self.scheme.pred.Cr, dtype=np.float64)
             arrays["scheme.free_hist"] = np.array(self.scheme.pred.free_hist, dtype=np.float64)
         r = self.ringing
-        arrays.update({"ringing.sum": r._sum.astype(np.float64), "ringing.abs": r._abs.astype(np.float64),
+        arrays.update({"ringing.sum": r._sum.astype(np.float64),
+                       "ringing.abs": r._abs.astype(np.float64),
                        "ringing.losses": r._losses.astype(np.int64),
                        "ringing.over": r._over.astype(np.int64),
                        "ringing.in_contact": np.asarray(r._in_contact, dtype=bool)})
@@ -169,6 +170,8 @@ def load(out_dir, plan) -> dict:
     """The checkpoint in out_dir, checked whole against the plan; CosimError saying why not.
 
     Returns {"step", "meta", "arrays"} for `restore`."""
+    if getattr(plan, "model", "2d") == "3d":  # refused before any file is looked at
+        raise CosimError("--resume: checkpoints of 3D runs are not supported yet (docs/3d.md)")
     path = Path(out_dir) / FILE
     old = Path(out_dir) / OLD_FILE
     if not path.is_file():
@@ -231,7 +234,8 @@ def _meta(members: dict, bad) -> dict:
     if not isinstance(meta, dict):
         raise bad("meta", type(meta).__name__, "must be a JSON object")
     if meta.get("format") != FORMAT:
-        raise bad("meta.format", meta.get("format"), f"this version reads checkpoint format {FORMAT}")
+        raise bad("meta.format", meta.get("format"),
+                  f"this version reads checkpoint format {FORMAT}")
     keys = {"format", "identity", "step", "n_steps", "wall_time_s", "static", "scheme", "ringing",
             "fmus"}
     if set(meta) != keys:

@@ -219,7 +219,7 @@ TAMPERED = [  # (meta edit, arrays edit, the field named in the error, the rule'
     (_set_meta("identity", [1]), None, "identity", "malformed"),
     (None, _set_array("recorder.time", _swap_times), "recorder.time", "must increase"),
     (None, _set_array("recorder.time", lambda t: t * 1.5), "recorder.time[1]", "communication time"),
-    (None, _set_array("recorder.time", lambda t: t[:-1]), "recorder.time", "shape"),
+    (None, _set_array("recorder.time", lambda t: t[:-1]), "recorder.time", "times recorded up to"),
     (None, _set_array("recorder.rows", _nan), "recorder.rows", "finite"),
     (None, _set_array("recorder.rows", lambda r: np.hstack([r, r[:, -1:]])), "recorder.rows",
      "channels"),
@@ -232,7 +232,8 @@ TAMPERED = [  # (meta edit, arrays edit, the field named in the error, the rule'
     (None, _set_array("ringing.losses", lambda a: a - 5), "ringing.losses", "counts >= 0"),
     (None, _set_array("ringing.in_contact", lambda a: a.astype(np.int8)), "ringing.in_contact", "bool"),
     (None, _set_array("fmu.0", lambda b: b[:0]), "fmu.0", "serialized state"),
-    (None, _set_array("fmu.0", lambda b: b[:-1]), None, "fmi2SetFMUstate"),
+    (None, _set_array("fmu.0", lambda b: b[:-1]), "fmu.0", "lie beyond the"),
+    (None, _set_array("fmu.1", lambda b: b[:40]), "fmu.1", "header length"),
     (None, lambda m: m.pop("scheme.iterations"), "members", "missing ['scheme.iterations']"),
     (None, lambda m: m.update(extra=np.zeros(1)), "members", "unknown ['extra']"),
 ]

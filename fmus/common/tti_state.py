@@ -52,6 +52,15 @@ class Codec:
 
     def __init__(self, *classes):
         self.classes = {c.__name__: c for c in classes}
+        self.structure_only = False
+
+    @classmethod
+    def checker(cls) -> "Codec":
+        """A codec that checks bytes without any FMU's classes (the master, before a resume):
+        its from_bytes gives an object as {"object": name, "state": its attributes}."""
+        codec = cls()
+        codec.structure_only = True
+        return codec
 
     # ------------------------------------------------------------------ encoding
     def to_bytes(self, state) -> bytes:
@@ -174,6 +183,8 @@ class Codec:
             return a
         if tag == "object" and set(node) == {"object", "state"}:
             cls = self.classes.get(body) if isinstance(body, str) else None
+            if self.structure_only and isinstance(body, str):
+                return {"object": body, "state": sub(node["state"], f"{where}.{body}")}
             if cls is None:
                 raise StateError(f"{where}.object = {body!r}: not a class of this FMU's state "
                                  f"({', '.join(self.classes) or 'none'})")
@@ -209,9 +220,12 @@ def _array(i: int, entry, payload, start: int) -> np.ndarray:
     size = int(np.prod(shape, dtype=object)) * dtype.itemsize
     if type(nbytes) is not int or nbytes != size:
         raise StateError(f"{where}.nbytes = {nbytes!r}: shape {shape} of {dtype} is {size} bytes")
-    if type(offset) is not int or offset != start or offset + nbytes > len(payload):
-        raise StateError(f"{where}.offset = {offset!r}: the fields lie back to back in the "
-                         f"{len(payload)}-byte payload (this one at {start})")
+    if type(offset) is not int or offset != start:
+        raise StateError(f"{where}.offset = {offset!r}: must be {start} (the fields lie back to "
+                         "back in the payload)")
+    if offset + nbytes > len(payload):
+        raise StateError(f"{where}: bytes {offset}..{offset + nbytes} lie beyond the "
+                         f"{len(payload)}-byte payload (truncated?)")
     # a copy: the state owns its arrays (writable, independent of the bytes handed in)
     return np.frombuffer(payload[offset:offset + nbytes], dtype=dtype).reshape(shape).copy()
 

@@ -218,8 +218,9 @@ class _Problems:
         self.path = path
 
     def __call__(self, name: str, value, rule: str):
-        shown = value if not isinstance(value, np.ndarray) else f"array {value.dtype} {value.shape}"
-        return CosimError(f"--resume: {self.path}: {name} = {shown!r}: {rule} (a checkpoint "
+        shown = f"<array {value.dtype} {value.shape}>" if isinstance(value, np.ndarray) \
+            else repr(value)
+        return CosimError(f"--resume: {self.path}: {name} = {shown}: {rule} (a checkpoint "
                           "this tool did not write? rerun without --resume)")
 
 
@@ -326,7 +327,10 @@ def _check_fields(meta: dict, members: dict, plan, bad) -> None:
         _array(members, f"now.{q}", np.float64, (n_w,), bad)
     # the time series: exactly the communication times of the steps 0, every, ... up to step
     count = step // every + 1
-    time_ = _array(members, "recorder.time", np.float64, (count,), bad)
+    time_ = members["recorder.time"]
+    if time_.dtype != np.float64 or time_.shape != (count,):
+        raise bad("recorder.time", time_, f"must be the {count} float64 communication times "
+                  f"recorded up to meta.step = {step} (record_every = {every})")
     if count > 1 and not np.all(np.diff(time_) > 0):
         raise bad("recorder.time", time_, "must increase from point to point")
     expect = np.array([float(i * every) * dt for i in range(count)])
@@ -380,11 +384,20 @@ def _check_fields(meta: dict, members: dict, plan, bad) -> None:
             raise bad(f"meta.ringing.peak.{k}", v, "must be " + " or ".join(
                 {float: "a finite number >= 0", int: "a count >= 0", str: "a wheel name",
                  None: "null"}[t] for t in kinds))
+    from cosim_fmu_sources.common import tti_state  # the FMUs' own format (they check it again)
+
+    checker = tti_state.Codec.checker()
     for i in range(len(fmus)):
         blob = members[f"fmu.{i}"]
         if blob.dtype != np.uint8 or blob.ndim != 1 or blob.size == 0:
             raise bad(f"fmu.{i}", blob, f"must be the serialized state of FMU instance "
                       f"{fmus[i]!r} (bytes)")
+        if blob[:8].tobytes() == tti_state.MAGIC:  # (a third-party FMU has a format of its own)
+            try:
+                checker.from_bytes(blob.tobytes())
+            except tti_state.StateError as e:
+                raise bad(f"fmu.{i}", blob, f"must be a serialized state of FMU instance "
+                          f"{fmus[i]!r} ({e})") from None
 
 
 def restore(state: dict, io, recorder, scheme, ringing) -> tuple[int, object, float]:

@@ -273,7 +273,7 @@ OUTPUT = Table([
     _k("evaluate", Pair("m"), None, "m", "summary window [x0, x1]: positions of the leading "
        "wheel between which the indices are evaluated; default: the whole run after the "
        "start's settling distance (the summary reports the window used)"),
-    _k("checkpoint_every", float, None, "s", "write DIR/checkpoint.pkl every this many "
+    _k("checkpoint_every", float, None, "s", "write DIR/checkpoint.npz every this many "
        "simulated seconds (SIGINT/SIGTERM always write one); `cosim run --resume` continues "
        "from it", positive),
 ])

@@ -12,6 +12,7 @@ from __future__ import annotations
 import errno
 import json
 import pickle
+import re
 import shutil
 
 import numpy as np
@@ -160,6 +161,67 @@ def test_every_fmu_refuses_a_pickle_given_to_its_deserialize(role, tmp_path):
                 s.deserialize(bad)
         s.deserialize(good)  # and the instance still takes its own state
     assert not marker.exists()
+
+
+def _vehicle_codec():
+    import tti_state
+    from tti_vehicle_params import VehicleParams
+    from tti_vehicle_zhai import CarModel, ZhaiIntegrator
+
+    return tti_state.Codec(VehicleParams, CarModel, ZhaiIntegrator)
+
+
+def _drop(key):
+    def edit(state):
+        del state[key]
+    return edit
+
+
+def _put(key, value):
+    def edit(state):
+        state[key] = value
+    return edit
+
+
+def _reshape(key):
+    def edit(state):
+        state[key] = state[key][:3].copy()
+    return edit
+
+
+FMU_TAMPERED = [  # (role, edit of the decoded state, what the FMU's error says)
+    ("vehicle", _put("speed", "fast"), "state.speed = 'fast': must be a number"),
+    ("vehicle", _reshape("_X0"), "state._X0: must be an array of float64 with shape (10,)"),
+    ("vehicle", _drop("_t"), "missing ['_t']"),
+    ("vehicle", _put("__class__", 1), "unknown ['__class__']"),
+    ("track", _reshape("contact_x"), "state.contact_x: must be a float64 array of shape (32,)"),
+    ("track", _put("monitor_out", {}), "state.monitor_out: must be a dict with the keys"),
+    ("track", _drop("model"), "missing ['model']"),
+]
+
+
+@pytest.mark.parametrize("role, edit, message", FMU_TAMPERED,
+                         ids=[f"{r}-{m[:20]}" for r, _, m in FMU_TAMPERED])
+def test_an_fmu_refuses_a_well_formed_state_with_a_wrong_field(role, edit, message):
+    """Bytes in the right format whose content is wrong are refused field by field (the
+    integrator's arrays reach a compiled kernel through raw pointers: sizes matter)."""
+    import tti_state
+    from cosim.build import build_fmu
+    from cosim.errors import FMUError
+    from cosim.master import _open
+    from cosim.slave import Slave
+
+    codec = _vehicle_codec() if role == "vehicle" else tti_state.Codec()
+    with Slave(_open(build_fmu(role)), "x") as s:
+        s.setup(0.0)
+        s.enter_initialization()
+        s.exit_initialization()
+        good = s.serialize()
+        state = codec.from_bytes(good)
+        edit(state)
+        with pytest.raises(FMUError, match=re.escape(message)):
+            s.deserialize(codec.to_bytes(state))
+        s.deserialize(good)
 
 
 def test_a_3d_scenario_never_opens_a_checkpoint(tmp_path, capsys):

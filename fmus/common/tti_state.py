@@ -284,24 +284,37 @@ def check_arrays(state: dict, mine: dict) -> None:
                 raise StateError(f"{where}: must be a float64 array of shape {ref.shape}")
 
 
-def check_like(state: dict, template: dict, where: str = "state") -> None:
-    """Each field whose value in `template` (the instance's own state) is a number, string or
-    array must have the same kind in `state` (arrays: the same dtype and number of axes; shapes
-    are the model's own checks); StateError naming the field."""
+def check_like(state: dict, template: dict, where: str = "state", shapes: bool = False) -> None:
+    """Each field whose value in `template` (the instance's own state) is a number, string,
+    array, dict or model object (a class of a `tti_` module) must have the same kind in `state`:
+    arrays the same dtype and number of axes (and shape with `shapes`, for a model whose sizes
+    the build fixes), objects the same class, checked attribute by attribute; StateError naming
+    the field."""
     for k, mine in template.items():
-        if k not in state:
+        if k not in state or mine is None:
             continue
         v, name = state[k], f"{where}.{k}"
-        if isinstance(mine, dict) and isinstance(v, dict):
-            check_like(v, mine, name)
+        if isinstance(mine, dict):
+            if not isinstance(v, dict):
+                raise StateError(f"{name}: must be a dict")
+            check_like(v, mine, name, shapes)
+        elif type(mine).__module__.startswith("tti_") and hasattr(mine, "__dict__"):
+            if type(v) is not type(mine):
+                raise StateError(f"{name}: must be a {type(mine).__name__}")
+            check_like(vars(v), vars(mine), name, shapes)
         elif isinstance(mine, np.ndarray):
-            if not isinstance(v, np.ndarray) or v.dtype != mine.dtype or v.ndim != mine.ndim:
-                raise StateError(f"{name}: must be a {mine.ndim}-axis array of {mine.dtype}")
-        elif isinstance(mine, bool):
+            if not isinstance(v, np.ndarray) or v.dtype != mine.dtype or v.ndim != mine.ndim \
+                    or (shapes and v.shape != mine.shape):
+                raise StateError(f"{name}: must be an array of {mine.dtype} with "
+                                 + (f"shape {mine.shape}" if shapes else f"{mine.ndim} axes"))
+        elif isinstance(mine, (bool, np.bool_)):
             if not isinstance(v, (bool, np.bool_)):
                 raise StateError(f"{name} = {v!r}: must be a bool")
-        elif isinstance(mine, (int, float)) and not isinstance(mine, bool):
+        elif isinstance(mine, (int, float, np.number)):
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.number)):
                 raise StateError(f"{name} = {v!r}: must be a number")
         elif isinstance(mine, str) and not isinstance(v, str):
             raise StateError(f"{name} = {v!r}: must be a string")
+        elif isinstance(mine, (list, tuple)) and shapes and mine and (
+                type(v) is not type(mine) or len(v) != len(mine)):
+            raise StateError(f"{name}: must be a {type(mine).__name__} of {len(mine)} items")

@@ -168,7 +168,8 @@ class VehicleFacade:
     def _set_fmu_state(self, state):
         try:  # a deserialized state is checked whole before any of it is used
             tti_state.check_keys(state, self._STATE)
-            tti_state.check_like(state, {k: getattr(self, k) for k in self._STATE})
+            # the car's sizes are fixed by the FMU: shapes are compared too
+            tti_state.check_like(state, {k: getattr(self, k) for k in self._STATE}, shapes=True)
             if state["_integ"] is not None:
                 _check_integrator(state["_integ"])
         except (tti_state.StateError, TTIError, TypeError, AttributeError) as err:

@@ -378,3 +378,66 @@ def test_resume_is_bit_identical_for_every_scheme(scheme, tmp_path):
     assert {k: v for k, v in again.items() if k not in drop} == \
         {k: v for k, v in summary.items() if k not in drop}
     assert not (out / FILE).exists()
+
+
+# ------------------------------------------------------------------ the FMU state format itself
+def _sample_state():
+    return {"u": np.linspace(-1.0, 1.0, 7), "open": np.array([True, False]),
+            "idx": np.arange(4, dtype=np.int64), "big": np.arange(6, dtype=">i4").reshape(2, 3),
+            "special": (np.nan, -0.0, np.inf, 1e-310, 2 ** 70), "none": None, "s": "ä",
+            "scalars": [np.float64(0.1), np.bool_(True), np.int64(-3)], "set": {"a", "b"},
+            "keys": {1: "one", (2, "x"): [], "": {}}, "empty": np.zeros((0, 3))}
+
+
+def test_the_state_format_round_trips_exactly():
+    """Every value comes back with its type, dtype, shape and bits (arrays as raw bytes, floats
+    through JSON's repr, which is exact for float64, NaN, -0.0 and subnormals)."""
+    import tti_state
+
+    codec = tti_state.Codec()
+    state = _sample_state()
+    back = codec.from_bytes(codec.to_bytes(state))
+    assert set(back) == set(state)
+    for k in ("u", "open", "idx", "empty"):
+        assert back[k].dtype == state[k].dtype and back[k].shape == state[k].shape
+        assert back[k].tobytes() == state[k].tobytes()
+    assert back["big"].dtype == np.dtype("<i4") and np.array_equal(back["big"], state["big"])
+    sp = back["special"]
+    assert type(sp) is tuple and np.isnan(sp[0]) and str(sp[1]) == "-0.0" and sp[2] == np.inf
+    assert sp[3] == 1e-310 and sp[4] == 2 ** 70 and type(sp[4]) is int
+    assert [type(x) for x in back["scalars"]] == [np.float64, np.bool_, np.int64]
+    assert back["scalars"][0] == 0.1 and back["set"] == {"a", "b"} and back["s"] == "ä"
+    assert back["keys"] == {1: "one", (2, "x"): [], "": {}} and back["none"] is None
+
+
+def test_the_state_format_refuses_code_and_anything_malformed(tmp_path):
+    """Never anything but StateError (pythonfmu must not see another exception): a pickle, an
+    object array, an unknown class, 4000 single-byte corruptions, every truncation."""
+    import random
+
+    import tti_state
+
+    codec = tti_state.Codec()
+    marker = tmp_path / "ran"
+    with pytest.raises(tti_state.StateError, match="magic"):
+        codec.from_bytes(payload(marker))
+    with pytest.raises(tti_state.StateError, match="dtype object"):
+        codec.to_bytes({"x": np.array([Payload(marker)], dtype=object)})
+    with pytest.raises(tti_state.StateError, match="cannot be serialized"):
+        codec.to_bytes({"x": Payload(marker)})
+    blob = _vehicle_codec().to_bytes({"p": __import__("tti_vehicle_params").PARAMETER_SETS["CRH3"]})
+    with pytest.raises(tti_state.StateError, match="not a class of this FMU"):
+        codec.from_bytes(blob)
+    good = codec.to_bytes(_sample_state())
+    rng = random.Random(23)
+    for _ in range(4000):
+        bad = bytearray(good)
+        bad[rng.randrange(len(bad))] = rng.randrange(256)
+        try:
+            codec.from_bytes(bytes(bad))
+        except tti_state.StateError:
+            pass
+    for n in range(len(good)):
+        with pytest.raises(tti_state.StateError):
+            codec.from_bytes(good[:n])
+    assert not marker.exists()

@@ -33,6 +33,8 @@ MAX_DEPTH = 64            # nesting of the tree (a state is a few levels deep)
 MAX_HEADER = 64 << 20     # bytes of header JSON
 # numeric and bool dtypes only: an object dtype would need pickle
 _KINDS = set("biufc")
+_DTYPES = {d.str: d for d in map(np.dtype, (
+    "?", "i1", "<i2", "<i4", "<i8", "u1", "<u2", "<u4", "<u8", "<f2", "<f4", "<f8", "<c8", "<c16"))}
 
 
 class StateError(ValueError):
@@ -85,10 +87,12 @@ class Codec:
             return v
         if isinstance(v, (np.ndarray, np.generic)):
             a = np.asarray(v)
-            if a.dtype.kind not in _KINDS:
+            a = np.array(a, dtype=a.dtype.newbyteorder("<"), order="C") \
+                if a.dtype.kind in _KINDS else a
+            if a.dtype.str not in _DTYPES:
                 raise StateError(f"an array of dtype {a.dtype} cannot be serialized (numeric "
                                  "and bool only)")
-            arrays.append(np.array(a, dtype=a.dtype.newbyteorder("<"), order="C"))
+            arrays.append(a)
             return {"scalar" if isinstance(v, np.generic) else "array": len(arrays) - 1}
         sub = lambda x: self._encode(x, arrays, depth + 1)  # noqa: E731
         if type(v) is list:
@@ -204,12 +208,9 @@ def _array(i: int, entry, payload, start: int) -> np.ndarray:
     where = f"arrays[{i}]"
     if not isinstance(entry, dict) or set(entry) != {"dtype", "shape", "offset", "nbytes"}:
         raise StateError(f"{where}: must have exactly dtype, shape, offset, nbytes")
-    try:
-        dtype = np.dtype(entry["dtype"]) if isinstance(entry["dtype"], str) else None
-    except TypeError:
-        dtype = None
-    if dtype is None or dtype.kind not in _KINDS or dtype.str != entry["dtype"] \
-            or dtype.str[0] not in "<|":
+    # looked up in a fixed table: numpy's own parser of dtype strings is not for untrusted text
+    dtype = _DTYPES.get(entry["dtype"]) if isinstance(entry["dtype"], str) else None
+    if dtype is None:
         raise StateError(f"{where}.dtype = {entry['dtype']!r}: must be a little-endian numeric "
                          "or bool dtype")
     shape = entry["shape"]

@@ -22,10 +22,12 @@ without being opened. See docs/design-notes.md for what a checkpoint can and can
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
+import tokenize
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -117,7 +119,8 @@ class Checkpointer:
                 os.fsync(f.fileno())
             tmp.replace(self.path)  # atomic: a crash while writing leaves the previous checkpoint
         except OSError as e:
-            tmp.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # (the disk may refuse this too)
+                tmp.unlink(missing_ok=True)
             kept = "the previous checkpoint is kept" if self.path.is_file() else "no checkpoint"
             raise RunStopped(f"could not write the checkpoint {self.path} after step {n} "
                              f"({e.strerror or e}): the run was stopped ({kept}; the results so "
@@ -208,7 +211,10 @@ def _read(path: Path) -> dict:
             if npz.zip.getinfo("meta.npy").file_size > MAX_META:
                 raise ValueError(f"meta larger than {MAX_META} bytes")
             return {name: npz[name] for name in sorted(names)}
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+    # what zipfile and numpy's .npy reader raise for damaged bytes (found by fuzzing: a header
+    # numpy tokenizes can end in TokenError or SyntaxError)
+    except (OSError, ValueError, EOFError, KeyError, TypeError, SyntaxError, OverflowError,
+            RuntimeError, NotImplementedError, tokenize.TokenError, zipfile.BadZipFile) as e:
         raise CosimError(f"--resume: {path} is not a readable checkpoint ({type(e).__name__}: "
                          f"{e})") from None
 

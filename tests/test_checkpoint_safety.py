@@ -159,7 +159,11 @@ def test_every_fmu_refuses_a_pickle_given_to_its_deserialize(role, tmp_path):
                          (good[:20], "header length"), (b"", "shorter than")):
             with pytest.raises(FMUError, match=why):
                 s.deserialize(bad)
-        s.deserialize(good)  # and the instance still takes its own state
+            # fmi2SetFMUstate itself returns fmi2OK (pythonfmu): the next doStep refuses
+            with pytest.raises(FMUError, match="the state was refused"):
+                s.do_step(0.0, 1e-4)
+        s.deserialize(good)  # and the instance takes a valid state again, and steps
+        s.do_step(0.0, 1e-4)
     assert not marker.exists()
 
 

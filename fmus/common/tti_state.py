@@ -285,14 +285,15 @@ def check_arrays(state: dict, mine: dict) -> None:
                 raise StateError(f"{where}: must be a float64 array of shape {ref.shape}")
 
 
-def check_like(state: dict, template: dict, where: str = "state", shapes: bool = False) -> None:
+def check_like(state: dict, template: dict, where: str = "state", shapes: bool = False,
+               nullable=()) -> None:
     """Each field whose value in `template` (the instance's own state) is a number, string,
     array, dict or model object (a class of a `tti_` module) must have the same kind in `state`:
     arrays the same dtype and number of axes (and shape with `shapes`, for a model whose sizes
     the build fixes), objects the same class, checked attribute by attribute; StateError naming
-    the field."""
+    the field. Top-level fields in `nullable` (an error message) may also be None."""
     for k, mine in template.items():
-        if k not in state or mine is None:
+        if k not in state or mine is None or (k in nullable and state[k] is None):
             continue
         v, name = state[k], f"{where}.{k}"
         if isinstance(mine, dict):

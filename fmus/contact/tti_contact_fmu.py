@@ -215,7 +215,7 @@ class TtiContact(Fmi2Slave):
         try:  # a deserialized state is checked against this instance's own before it is used
             mine = self._get_fmu_state()
             tti_state.check_keys(state, mine)
-            tti_state.check_like(state, mine)
+            tti_state.check_like(state, mine, shapes=True, nullable=("error", "profile", "model_key"))  # sizes: the build's
             self.G, self.irregularity_file = state["G"], state["irregularity_file"]
             self.F_init = np.array(state["F_init"], copy=True)
             self.inputs = {k: np.array(v, copy=True) for k, v in state["inputs"].items()}
@@ -227,6 +227,8 @@ class TtiContact(Fmi2Slave):
                 self._model, self._model_key = ContactModel(self.G, profile), state["model_key"]
             self._out = None
         except (TTIError, KeyError, TypeError, ValueError, AttributeError) as err:  # never raise
-            self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
+            # pythonfmu returns fmi2OK whatever happens: every doStep refuses until a valid state
+            self._error = f"fmi2SetFMUstate: the state was refused: {err}"
+            self.log(self._error, Fmi2Status.error)
 
     _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes

@@ -275,7 +275,11 @@ class TrackFacade(DirectReals):
                                            for k, a in self._STATE_ARRAYS.items()})
             self._restore(state)
         except (TTIError, ValueError, KeyError, TypeError, AttributeError) as err:  # never raise
-            self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
+            # pythonfmu returns fmi2OK whatever happens: without a model every doStep refuses
+            # (with this reason) until a valid state is set, which builds the model again
+            self.error = f"fmi2SetFMUstate: the state was refused: {err}"
+            self.log(self.error, Fmi2Status.error)
+            self.model = None
 
     _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes
 

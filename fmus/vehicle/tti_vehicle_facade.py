@@ -169,14 +169,23 @@ class VehicleFacade:
         try:  # a deserialized state is checked whole before any of it is used
             tti_state.check_keys(state, self._STATE)
             # the car's sizes are fixed by the FMU: shapes are compared too
-            tti_state.check_like(state, {k: getattr(self, k) for k in self._STATE}, shapes=True)
+            tti_state.check_like(state, {k: getattr(self, k) for k in self._STATE}, shapes=True,
+                                 nullable=_NULLABLE)
             if state["_integ"] is not None:
                 _check_integrator(state["_integ"])
         except (tti_state.StateError, TTIError, TypeError, AttributeError) as err:
-            self.log(f"fmi2SetFMUstate: {err}", Fmi2Status.error)
+            # pythonfmu returns fmi2OK here whatever happens: a host that reads statuses only
+            # learns of the refusal at the next doStep, which refuses (until a valid state)
+            msg = f"fmi2SetFMUstate: the state was refused: {err}"
+            self.log(msg, Fmi2Status.error)
+            self._failure = msg
             return
         for k, v in copy.deepcopy(state).items():
             setattr(self, k, v)
+
+
+# fields that are None until initialization, the first step or a failure
+_NULLABLE = ("_failure", "_integ", "_X0", "_V0", "_model", "_car")
 
 
 def _check_integrator(integ) -> None:

@@ -284,13 +284,20 @@ class TrackFacade(DirectReals):
         return True
 
     def _set_fmu_state(self, state):
-        try:
+        try:  # a deserialized state is checked before it is used (the model checks its shapes);
+            # not against _get_fmu_state(): that evaluates the lazy outputs, changing the next step
+            tti_state.check_keys(state, self._STATE_KEYS)
+            tti_state.check_arrays(state, {k: getattr(self, a)
+                                           for k, a in self._STATE_ARRAYS.items()})
             self._restore(state)
-        except (TTIError, ValueError, KeyError) as err:  # never raise into pythonfmu (see above)
-            self.log(f"fmi2SetFMUstate: {err!r}", Fmi2Status.error)
+        except (TTIError, ValueError, KeyError, TypeError, AttributeError) as err:  # never raise
+            # pythonfmu returns fmi2OK whatever happens: without a model every doStep refuses
+            # (with this reason) until a valid state is set, which builds the model again
+            self.error = f"fmi2SetFMUstate: the state was refused: {err}"
+            self.log(self.error, Fmi2Status.error)
+            self.model = None
 
-    _fmu_state_to_bytes = staticmethod(tti_state.to_bytes)
-    _fmu_state_from_bytes = staticmethod(tti_state.from_bytes)
+    _fmu_state_to_bytes, _fmu_state_from_bytes = tti_state.hooks()  # data only, no classes
 
 
 def report_layout_warnings(fmu, spec) -> None:

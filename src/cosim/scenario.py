@@ -293,7 +293,7 @@ OUTPUT = Table([
     _k("quantile", float, 0.99, "1", "summary: the quantile of abs(x) given for each monitor "
        "channel, raw and per band (0.99: exceeded 1 % of the time)",
        between(0.5, 0.9999)),
-    _k("checkpoint_every", float, None, "s", "write DIR/checkpoint.pkl every this many "
+    _k("checkpoint_every", float, None, "s", "write DIR/checkpoint.npz every this many "
        "simulated seconds (SIGINT/SIGTERM always write one); `cosim run --resume` continues "
        "from it", positive),
 ])

@@ -358,7 +358,7 @@ class ZhaiIntegrator:
             self._afree_of = (None, None, -1)     # ... of this (X, V, step count)
             self._afree_args = (kernels.ptr(self._afree),)
 
-    # copies and pickles (the FMU state) carry no library handle or addresses: bound again
+    # copies and the serialized FMU state (tti_state) carry no library handle or addresses: bound again
     _UNBOUND = ("_lib", "_c", "_args", "_wheel_args", "_held", "_held_F", "_afree", "_afree_of",
                 "_afree_args")
 

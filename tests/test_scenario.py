@@ -75,11 +75,12 @@ def test_docs_list_every_key():
 
 
 def test_2d_only_keys_in_3d_are_warned():
-    """[contact] and output.checkpoint_every do nothing in a 3D run: said, not refused (every
-    2D scenario runs in 3D), and the default scenario's law = "hertz" is not flagged."""
+    """output.checkpoint_every does nothing in a 3D run: said, not refused (every 2D scenario
+    runs in 3D); [contact] sets the 3D normal stiffness (the 3D plan's note, tests/
+    test_2d_study_in_3d.py), so the scenario check says nothing of it."""
     sc = check_scenario({"simulation": {"model": "3d"}, "contact": {"G": 4e-8},
                          "output": {"checkpoint_every": 0.1}})
-    assert any(w.startswith("contact = ") and "not used by the 3D model" in w for w in sc.warnings)
+    assert not any(w.startswith("contact") for w in sc.warnings), sc.warnings
     assert any(w.startswith("output.checkpoint_every = 0.1: no checkpoint") for w in sc.warnings)
     quiet = check_scenario({"simulation": {"model": "3d"}, "contact": {"law": "hertz"}})
     assert not any("3D" in w for w in quiet.warnings), quiet.warnings

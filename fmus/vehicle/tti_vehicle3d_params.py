@@ -166,6 +166,44 @@ PARAMETER_SETS_3D: dict[str, Vehicle3DParams] = {
     ),
 }
 
+# CRH2 (CRH380A / Shinkansen E2 lineage). The 2D set CRH2 is Huo & Dai's Table 1, so their
+# 3D table gives this car's roll and yaw inertias and its lateral suspension directly (the
+# values the CRH3 set above takes over). Neither the E2 nor the CRH2 lateral suspension is
+# published elsewhere that we could find: what Huo & Dai do not give (yaw damper, lateral
+# spans, heights) is MPE 2019's, whose vehicle has the CRH2 geometry (l_c = 8.75 m,
+# l_t = 1.25 m); a comparable set, not the CRH2's own (SOURCES_3D, docs/3d.md).
+_v2 = _vertical_plane("CRH2")
+_r2 = _v2["wheel_radius"]
+PARAMETER_SETS_3D["CRH2"] = Vehicle3DParams(
+    **_v2,
+    carbody_roll_inertia=_HD_CARBODY_ROLL,
+    carbody_yaw_inertia=_HD_CARBODY_YAW,
+    bogie_roll_inertia=2522.0,
+    bogie_yaw_inertia=3100.0,
+    wheelset_roll_inertia=_HD_WHEELSET_ROLL,
+    wheelset_spin_inertia=_HD_WHEELSET_SPIN,
+    wheelset_yaw_inertia=_HD_WHEELSET_YAW,
+    primary_stiffness_x=11.68e6,
+    primary_stiffness_y=7.40e6,
+    primary_damping_x=0.0,       # none published (as CRH3)
+    primary_damping_y=0.0,
+    secondary_stiffness_x=0.179e6,
+    secondary_stiffness_y=0.179e6,
+    secondary_damping_x=0.0,     # none published
+    secondary_damping_y=54.8e3,
+    yaw_damper_damping=300e3,    # MPE 2019 first-stage damping, linear here (as CRH3)
+    anti_roll_stiffness=0.0,     # not published for CRH2: off, element kept
+    primary_half_span=1.0,
+    secondary_half_span=1.23,
+    yaw_damper_half_span=1.35,
+    contact_half_span=0.7465,    # 1493 mm nominal rolling-circle distance (standard gauge)
+    primary_height=_r2,
+    bogie_cg_height=_r2 + _MPE_BOGIE_ABOVE_AXLE,
+    secondary_height=_r2 + _MPE_BOGIE_ABOVE_AXLE + _MPE_SECONDARY_ABOVE_BOGIE,
+    carbody_cg_height=_r2 + _MPE_BOGIE_ABOVE_AXLE + _MPE_SECONDARY_ABOVE_BOGIE
+    + _MPE_CARBODY_ABOVE_SECONDARY,
+)
+
 DEFAULT_SET_3D = "CRH3"
 
 # Where each value of each set comes from: a REFERENCES key, and how it was used.
@@ -199,6 +237,26 @@ SOURCES_3D: dict[str, dict[str, str]] = {
         "secondary_height": "MPE2019: secondary 0.162 m above the bogie CG",
         "carbody_cg_height": "MPE2019: carbody CG 0.852 m above the secondary suspension",
     },
+}
+_VERTICAL_CRH2 = "HuoDai2019 (the 2D set CRH2)"
+_COMPARABLE = " (MPE2019's vehicle has the CRH2 geometry; comparable set, not CRH2's own)"
+SOURCES_3D["CRH2"] = {
+    **{k: _VERTICAL_CRH2 for k in _v2},
+    **{k: "HuoDai2019" for k in ("carbody_roll_inertia", "carbody_yaw_inertia",
+                                 "bogie_roll_inertia", "bogie_yaw_inertia",
+                                 "wheelset_roll_inertia", "wheelset_spin_inertia",
+                                 "wheelset_yaw_inertia", "primary_stiffness_x",
+                                 "primary_stiffness_y", "secondary_stiffness_x",
+                                 "secondary_stiffness_y", "secondary_damping_y")},
+    "primary_damping_x": "not published in either table: 0",
+    "primary_damping_y": "not published in HuoDai2019: 0",
+    "secondary_damping_x": "not published: 0",
+    "anti_roll_stiffness": "not published for CRH2: 0, element kept",
+    "yaw_damper_damping": "MPE2019 (first stage, below blow-off)" + _COMPARABLE,
+    **{k: SOURCES_3D["CRH3"][k] + _COMPARABLE for k in
+       ("primary_half_span", "secondary_half_span", "yaw_damper_half_span", "contact_half_span",
+        "bogie_cg_height", "secondary_height", "carbody_cg_height")},
+    "primary_height": "primary forces at the axle height (MPE2019 gives no separate plane)",
 }
 
 # The FMU-style name, unit and meaning of each field (for a facade and the documentation).

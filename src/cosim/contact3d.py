@@ -12,7 +12,8 @@ response at the wheel's contact (track outputs) and the irregularity of each rai
    point's normal penetration (`normal_penetration`'s first-order formula), corrected by the
    rail's own roll between the slot's load position and the point;
 3. Hertz normal force N = (δ_n/G)^{3/2} per point, G from the point's curvatures
-   (`hertz.py`, precomputed per table row);
+   (`hertz.py`, precomputed per table row), or one given G for every point (`G`: a 2D
+   study's [contact] G repeated in 3D; the creep ellipse stays the curvatures');
 4. creepages with the rail velocities (`creep.py`), Kalker's linear coefficients at the
    point's ellipse (`kalker.py`; f11, f22 ∝ N^{2/3}, f23 ∝ N, f33 ∝ N^{4/3}, precomputed per
    table row), Shen–Hedrick–Elkins saturation with μ;
@@ -219,17 +220,24 @@ class WheelRailContact:
         mu: friction coefficient [-] (> 0).
         E, nu: Young's modulus [Pa] and Poisson's ratio [-] of wheel and rail (steel).
         labels: a name per wheelset for messages (default "wheelset[i]").
+        G: the Hertz constant [m/N^{2/3}] of every point, N = (δ_n/G)^{3/2}, in place of the
+            one from the points' curvatures (None, the default); Kalker's coefficients keep
+            the curvatures' ellipse (the creep law is not the normal stiffness).
         compiled: evaluate with the C kernel (`contact3d_kernel`) when it can be built;
             False (or no compiler, or TTI_KERNELS=numpy) keeps the numpy law, the reference.
     """
 
     def __init__(self, table: ContactTable, speed: float, mu: float, E: float = 2.1e11,
-                 nu: float = 0.3, labels: list[str] | None = None, compiled: bool = True):
+                 nu: float = 0.3, labels: list[str] | None = None, compiled: bool = True,
+                 G: float | None = None):
         if not (np.isfinite(mu) and mu > 0):
             raise ParameterError("mu", mu, "must be a friction coefficient > 0 [-]")
         if not (np.isfinite(speed) and speed > 0):
             raise ParameterError("speed", speed, "must be > 0 [m/s] (creepages are slip per "
                                  "running speed)")
+        if G is not None and not (isinstance(G, (int, float)) and np.isfinite(G) and G > 0):
+            raise ParameterError("G", G, "must be a Hertz constant > 0 [m/N^(2/3)]")
+        self.G = None if G is None else float(G)  # the given normal stiffness, or None
         self.table, self.V, self.mu, self.labels = table, float(speed), float(mu), labels
         pair = table.pair
         self.r0 = pair.r0
@@ -249,7 +257,8 @@ class WheelRailContact:
         ab = h.alpha * h.beta  # a b = αβ N^{2/3}
         rows = dict(gap=np.where(ok, table.gap, np.inf), eta=table.eta, r=table.r,
                     delta=table.delta, e=table.Y - SIGMA[:, None] * self.rail_centre,
-                    G=np.where(ok, h.G, np.nan),
+                    # both paths read G from these rows: the override holds in C as in numpy
+                    G=np.where(ok, h.G if self.G is None else self.G, np.nan),
                     c11=G_shear * ab * C[..., 0], c22=G_shear * ab * C[..., 1],
                     c23=G_shear * ab**1.5 * C[..., 2], c33=G_shear * ab**2 * C[..., 3])
         self._rows = np.stack([np.nan_to_num(rows[k], nan=0.0, posinf=np.inf)

@@ -280,7 +280,12 @@ def plan_run(sc: Scenario, problems: list[str] | None = None) -> Plan:
     contract = check_model_description(vfmu.model_description, "vehicle", train["map"] or None)
     hint = " (name it in [train.map])" if train["fmu"] else ""
     problems += [f"{where}: {p}{hint}" for p in contract]
+    n0 = len(problems)
     vehicle = {} if contract else _probe_vehicle(sc, vfmu, names, problems)
+    if not train["fmu"]:  # a 3D car's parameter given to the 2D car: say which model has it
+        from .master3d import vehicle_key_hint
+
+        problems[n0:] = [vehicle_key_hint(p, "2d") for p in problems[n0:]]
     track_layout: dict = {}
     track_contract = check_model_description(tfmu.model_description, "track")
     problems += [f"track.fmu: {p}" for p in track_contract]

@@ -42,14 +42,19 @@ class Plan3D:
     scheme: str = "exact"
     track_layout: dict = field(default_factory=dict)
     model: str = "3d"
+    # train.parameters under the 3D car's names (`vehicle_parameters3d`); None: as given
+    vehicle_parameters: dict | None = None
+    notes: list[str] = field(default_factory=list)  # what the summary reports as "notes"
 
     @property
     def n_wheels(self) -> int:
         return 2 * self.n_wheelsets
 
     @property
-    def contact(self):  # provenance reads plan.contact.G (the 3D law has G per point)
-        return None
+    def contact(self):
+        """The law when [contact] set its G (provenance reads plan.contact.G); else None (the
+        3D law then has G per point, from the profiles)."""
+        return self.law if getattr(self.law, "G", None) is not None else None
 
 
 @lru_cache(maxsize=8)
@@ -67,8 +72,35 @@ def _table(key: tuple):
     return contact_table(pair, y_max=w["table_range"], step=w["table_step"])
 
 
-def force_law(sc: Scenario, wheel_radius: float, problems: list[str]):
-    """The WheelRailContact of the scenario's [wheelrail] table (None with a problem)."""
+def normal_G(sc: Scenario, wheel_radius: float, problems: list[str], notes: list[str]):
+    """The Hertz constant G [m/N^{2/3}] a [contact] table gives the 3D law (None: no table,
+    the profiles' curvatures give G per point; or a problem): a 2D study repeated in 3D keeps
+    its contact stiffness. G as in 2D: `contact.G`, else Zhai's fit at the wheel radius with
+    `contact.tread` (`contact.contact_from_spec`)."""
+    from .contact import contact_from_spec
+
+    spec = sc.contact_spec
+    if not spec:
+        return None
+    if spec.get("law") == "linear-hertz":
+        problems.append("contact.law = 'linear-hertz': the linearised law is 2D only (the 3D "
+                        "model's normal law is Hertz, F = (δ/G)^1.5); give law = 'hertz' or "
+                        "set simulation.model = \"2d\"")
+        return None
+    law = contact_from_spec(spec, wheel_radius, problems)
+    if law is None:
+        return None
+    given = "contact.G" if spec.get("G") is not None else \
+        f"[contact] (Zhai's {spec.get('tread', 'conical')} fit at r0 = {wheel_radius:g} m)"
+    notes.append(f"{given}: G = {law.G:.4g} m/N^(2/3) is the normal contact stiffness of every "
+                 "wheel-rail point, N = (δ/G)^1.5, in place of the profiles' curvatures "
+                 "(the creep ellipses keep them; docs/3d.md)")
+    return law.G
+
+
+def force_law(sc: Scenario, wheel_radius: float, problems: list[str], G: float | None = None):
+    """The WheelRailContact of the scenario's [wheelrail] table (None with a problem); G
+    [m/N^{2/3}] the normal stiffness of every point (`normal_G`), None: the profiles'."""
     from .contact3d import WheelRailContact
 
     w = sc["wheelrail"]
@@ -77,7 +109,8 @@ def force_law(sc: Scenario, wheel_radius: float, problems: list[str]):
     key = tuple(sorted({**{k: w[k] for k in geometry}, "r0": wheel_radius}.items()))
     try:
         table = _table(key)
-        return WheelRailContact(table, sc["train"]["speed"], w["mu"], w["young"], w["poisson"])
+        return WheelRailContact(table, sc["train"]["speed"], w["mu"], w["young"], w["poisson"],
+                                G=G)
     except ParameterError as e:
         problems.append(f"wheelrail: the profiles {w['wheel']}/{w['rail']} do not give a contact "
                         f"table over ±{w['table_range']:g} m ({e}); reduce wheelrail.table_range")
@@ -144,16 +177,17 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     problems += contract
     if contract:  # the probes below need the contract's names
         raise ScenarioError(problems, sc.source)
-    n0 = len(problems)
-    vehicle = _probe_vehicle(sc, vfmu, names, problems)
-    problems[n0:] = [_vehicle_key_hint(p) for p in problems[n0:]]
+    params3d = vehicle_parameters3d(train["parameters"], vfmu, problems)
     lateral = _lateral_values(sc)
+    n0 = len(problems)
+    vehicle = _probe_vehicle(_RunView(sc, params3d, {}), vfmu, names, problems)
+    problems[n0:] = [vehicle_key_hint(p, "3d") for p in problems[n0:]]
     for name in sorted(set(lateral) & set(track["parameters"])):
         warnings.append(f"track.parameters.\"{name}\" and track.lateral.\"{name[8:]}\" both given: "
                         f"track.lateral's {lateral[name]!r} is used")
     layout: dict = {}
     n0 = len(problems)
-    _probe_track(_with_track_values(sc, lateral), tfmu, problems, warnings, layout)
+    _probe_track(_RunView(sc, None, lateral), tfmu, problems, warnings, layout)
     problems[n0:] = [_lateral_key(p) for p in problems[n0:]]
     r0 = vehicle.get("wheel_radius")
     if r0 is None:  # a third-party vehicle without wheelset.radius: the built-in car's value
@@ -182,7 +216,9 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
         problems.append(f"simulation: the run has no step (end_time = {end_time:.4g} s)")
     rear_start, lead_end = run_range_problems(sc, x_start, end_time, vehicle, problems,
                                               train_length, "wheelset")
-    law = force_law(sc, r0, problems) if speed > 0 else None
+    notes: list[str] = []
+    G = normal_G(sc, r0, problems, notes)
+    law = force_law(sc, r0, problems, G) if speed > 0 else None
     irr = irregularity3d(sc, n, (rear_start, lead_end), r0, warnings, problems)
     # a point: each rail's z, y and roll; a point with a layer: that layer's z, v, a, F per rail
     wanted = [[f"{mon['layer']}.{q}" for q in ("z", "v", "a", "F")] if mon.get("layer")
@@ -198,21 +234,68 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
         warnings.append("simulation.scheme = 'exact': the track3d FMU cannot predict its step "
                         "exactly: running the iterative scheme")
     return Plan3D(sc, vpath, tpath, n, x_start, n_steps, end_time, law, irr, r0, monitors,
-                  warnings, vehicle, scheme, layout)
+                  warnings, vehicle, scheme, layout, vehicle_parameters=params3d, notes=notes)
 
 
-# 2D vehicle parameter names whose 3D counterpart is named otherwise (same meaning and unit)
-_NAMES_3D = {"primary.stiffness": "primary.stiffness_z", "primary.damping": "primary.damping_z",
-             "secondary.stiffness": "secondary.stiffness_z",
-             "secondary.damping": "secondary.damping_z", "wheel_radius": "wheelset.radius"}
+# 2D vehicle parameter names whose 3D counterpart is named otherwise (same meaning and unit):
+# in 3D the 2D name sets the 3D one, so that a 2D study runs in 3D unchanged
+NAMES_2D_TO_3D = {"primary.stiffness": "primary.stiffness_z",
+                  "primary.damping": "primary.damping_z",
+                  "secondary.stiffness": "secondary.stiffness_z",
+                  "secondary.damping": "secondary.damping_z",
+                  "wheel_radius": "wheelset.radius"}
 
 
-def _vehicle_key_hint(problem: str) -> str:
-    """A 2D parameter name the vehicle3d FMU does not have, with its 3D name."""
-    for name, name3d in _NAMES_3D.items():
-        if problem.startswith((f"train.parameters.{name}: ", f"train.parameters.{name} = ")):
-            return f"{problem} (the 3D car's is {name3d!r})"
+def vehicle_parameters3d(values: dict, vfmu, problems: list[str]) -> dict:
+    """train.parameters for the 3D car: a 2D name (NAMES_2D_TO_3D) the vehicle FMU does not
+    have sets its 3D name; both given with different values is a problem naming both keys."""
+    has = {v.name for v in vfmu.model_description.modelVariables} if vfmu else set()
+    out = dict(values)
+    for two, three in NAMES_2D_TO_3D.items():
+        if two not in values or two in has or three not in has:
+            continue  # (an FMU that has the 2D name takes it as given)
+        value = out.pop(two)
+        if three in values and values[three] != value:
+            problems.append(f"train.parameters.{two} = {value!r} and train.parameters.{three} = "
+                            f"{values[three]!r}: the same value given twice, differently (in 3D "
+                            f"{two!r} is {three!r}); give one of them")
+        out.setdefault(three, value)
+    return out
+
+
+def vehicle_key_hint(problem: str, model: str) -> str:
+    """A vehicle parameter the built-in car of `model` ("2d" or "3d") does not have: the
+    problem, with the model whose car has it (and the name it has here, if any)."""
+    head = "train.parameters."
+    if not problem.startswith(head) or ": the FMU has no variable of that name" not in problem:
+        return problem
+    name = problem[len(head):].split(":", 1)[0]
+    names2d, names3d = _car_parameter_names()
+    if model == "2d" and name in names3d:
+        here = {three: two for two, three in NAMES_2D_TO_3D.items()}.get(name)
+        also = f"; the 2D car's is {here!r}" if here else ""
+        return f"{problem} (it is a parameter of the 3D car, simulation.model = \"3d\"{also})"
+    if model == "3d" and name in names2d:
+        return f"{problem} (it is a parameter of the 2D car, simulation.model = \"2d\")"
     return problem
+
+
+@lru_cache(maxsize=1)
+def _car_parameter_names() -> tuple[frozenset, frozenset]:
+    """The car parameter names of the built-in 2D and 3D vehicle FMUs (their parameter
+    tables, tti_vehicle_params and tti_vehicle3d_params)."""
+    import sys
+
+    from .build import sources_root
+
+    path = str(sources_root() / "vehicle")
+    if path not in sys.path:
+        sys.path.insert(0, path)
+    import tti_vehicle3d_params
+    import tti_vehicle_params
+
+    return (frozenset(n for n, *_ in tti_vehicle_params.CAR_PARAMETERS),
+            frozenset(n for n, *_ in tti_vehicle3d_params.CAR_PARAMETERS_3D))
 
 
 def _lateral_key(problem: str) -> str:
@@ -266,16 +349,19 @@ def _lateral_values(sc) -> dict:
     return {f"lateral.{k}": v for k, v in sc["track"]["lateral"].items()}
 
 
-class _with_track_values:
-    """The scenario as `_probe_track` sees it, with the lateral parameters added."""
+class _RunView:
+    """The scenario as the 2D helpers (`vehicle_values`, `_probe_track`) see it in 3D: the
+    train parameters under the 3D names (None: as given), the lateral track parameters added."""
 
-    def __init__(self, sc, lateral: dict):
-        self._sc, self._lateral = sc, lateral
+    def __init__(self, sc, train_parameters: dict | None, lateral: dict):
+        self._sc, self._train, self._lateral = sc, train_parameters, lateral
 
     def __getattr__(self, name):
         return getattr(self._sc, name)
 
     def __getitem__(self, key):
+        if key == "train" and self._train is not None:
+            return {**self._sc["train"], "parameters": self._train}
         if key == "track":
             t = dict(self._sc["track"])
             # track.lateral over track.parameters, as instantiate3d sets them
@@ -298,7 +384,8 @@ def instantiate3d(plan: Plan3D, stack: ExitStack):
     cars = []
     for c in range(sc["train"]["cars"]):
         slave = stack.enter_context(Slave(vfmu, f"car{c + 1}"))
-        _set(slave, vehicle_values(sc, names, c, plan.x_start), "train.parameters")
+        _set(slave, vehicle_values(_RunView(sc, plan.vehicle_parameters, {}), names, c,
+                                   plan.x_start), "train.parameters")
         w = sc["train"]["wheels"]  # wheelsets per car
         cars.append(Car3D(f"car{c + 1}", slave, np.arange(w * c, w * (c + 1)), names))
     tslave = stack.enter_context(Slave(tfmu, "track"))

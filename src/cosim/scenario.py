@@ -408,10 +408,7 @@ def _consistency(c) -> None:
         if track["window"] is not None:
             report.key("track.window", "the moving track window is 2D only: the track3d FMU "
                        "integrates the whole line (docs/window.md)")
-        unused = {k: v for k, v in (c["contact"] or {}).items() if (k, v) != ("law", "hertz")}
-        if unused:  # warnings: every 2D scenario still runs in 3D
-            report.warn("contact", unused, "is not used by the 3D model: its normal and creep "
-                        "forces follow from [wheelrail] (profiles, young, poisson, mu; docs/3d.md)")
+        # [contact] sets the 3D law's normal stiffness: the 3D plan checks it (master3d.normal_G)
         if c["output"]["checkpoint_every"] is not None:
             report.warn("output.checkpoint_every", c["output"]["checkpoint_every"], "no checkpoint "
                         "is written: 3D runs do not support checkpoints yet (docs/3d.md)")

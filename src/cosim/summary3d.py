@@ -62,5 +62,6 @@ def summarize3d(plan, rec, scheme, static_loads: dict, wall: float, static: bool
     })
     s["evaluation"] = window
     s["warnings"] = notes + s["warnings"]
+    s["notes"] = list(getattr(plan, "notes", []))  # how the plan read the scenario (master3d)
     s.update(run_facts(plan, rec, scheme, wall, static, error))
     return s

@@ -234,6 +234,12 @@ def test_lateral_track_problems_are_named_as_scenario_keys():
     assert _lateral_key("track.length = 3: x") == "track.length = 3: x"
 
 
+# 1:40 cones on R300 arc rails canted 1:40: one contact point per wheel, on the head's
+# centreline, at δ = atan(1/40) (the reduction to 2D)
+CONE = {"wheel": "cone", "conicity": 0.025, "rail": "arc", "crown_radius": 0.3,
+        "cant": 0.025, "gauge": 1.5, "table_range": 0.006}
+
+
 @pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
 def test_3d_run_reduces_to_the_2d_run_with_the_same_vertical_irregularity_on_both_rails(tmp_path):
     """The issue's reduction test through the FMUs: the default scenario (random vertical
@@ -243,10 +249,8 @@ def test_3d_run_reduces_to_the_2d_run_with_the_same_vertical_irregularity_on_bot
     gauge side: 0.65 %, the rail's roll under F·e; a 1:500 cone upright: 0.004 %)."""
     from cosim.master import prepare, run_scenario
 
-    cone = {"wheel": "cone", "conicity": 0.025, "rail": "arc", "crown_radius": 0.3,
-            "cant": 0.025, "gauge": 1.5, "table_range": 0.006}
     short = {"distance": 4.0}
-    p3 = prepare(None, {"simulation": {**short, "model": "3d"}, "wheelrail": cone,
+    p3 = prepare(None, {"simulation": {**short, "model": "3d"}, "wheelrail": CONE,
                         "output": {"plots": False, "hdf5": False}})
     P = 76027.5  # N: CRH3's static wheel load (the same in 2D and 3D)
     G = p3.law.equivalent_G(P)
@@ -299,3 +303,59 @@ def test_a_lateral_parameter_given_twice_is_checked_as_it_is_run():
     assert [w for w in plan.warnings if "both given" in w] == [
         'track.parameters."lateral.rail.I" and track.lateral."rail.I" both given: '
         "track.lateral's 5e-06 is used"]
+
+
+@pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+def test_2d_study_with_crh2_and_contact_G_gives_the_2d_wheel_forces_in_3d(tmp_path):
+    """Issue 17, item 2: a 2D study (the CRH2 car, its primary stiffness under the 2D name,
+    [contact] G, the default random profile + weld) run with simulation.model = "3d" and the
+    single-point pair CONE gives the 2D wheel forces on both sides. Measured: 0.075 %. (With the
+    default S1002/UIC60 pair the centred wheel has a second point 8.5 µm off, and both carry:
+    4.4 %, docs/3d.md.)"""
+    from contextlib import ExitStack
+
+    from cosim.master import prepare, run_scenario
+    from cosim.master3d import instantiate3d
+
+    study = {"train": {"vehicle": "CRH2", "parameters": {"primary.stiffness": 1.0e6}},
+             "contact": {"G": 5.0e-8}, "simulation": {"distance": 4.0},
+             "output": {"plots": False, "hdf5": False}}
+    p2 = prepare(None, study)
+    p3 = prepare(None, {**study, "simulation": {**study["simulation"], "model": "3d"},
+                        "wheelrail": CONE})
+    assert p3.law.G == 5.0e-8 and p3.wheel_radius == 0.43  # CRH2's wheel: the table's r0
+    with ExitStack() as stack:  # the 2D name reached the 3D car as its vertical value
+        car = instantiate3d(p3, stack).cars[0]
+        assert car.slave.get_real(["primary.stiffness_z", "primary.stiffness_y"]) == \
+            pytest.approx([1.0e6, 7.40e6], rel=0)
+    out3 = run_scenario(p3, tmp_path / "3d", write=False)
+    r2 = run_scenario(p2, tmp_path / "2d", write=False).recorder
+    r3 = out3.recorder
+    assert out3.error is None
+    for i in range(1, 5):
+        F2 = r2.channel(f"car1.wheel[{i}].F")
+        assert np.ptp(F2) > 0.5 * F2.mean()  # the weld and the profile load the wheels
+        for side in ("left", "right"):
+            Q = r3.channel(f"car1.wheel[{i}].{side}.Q")
+            # within 0.5 %: what stays the 3D model's own is the contact angle (N cos δ, the
+            # normal δ_n = cos δ Δz: G_2D = G cos^{-5/3} δ, 5.2e-4), the creep forces' vertical
+            # parts and the rails' spreading and roll (measured 0.075 %)
+            assert np.abs(Q / F2 - 1).max() < 5e-3
+        assert np.abs(r3.channel(f"car1.wheelset[{i}].y")).max() < 1e-9  # symmetric: centred
+    notes = out3.summary["notes"]
+    assert len(notes) == 1 and notes[0].startswith("contact.G: G = 5e-08 m/N^(2/3) is the "
+                                                   "normal contact stiffness of every")
+    assert out3.summary["resolved_scenario"]["derived"]["contact_G"] == 5.0e-8
+
+
+@pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+def test_a_vertical_value_given_under_both_names_differently_is_refused_naming_both():
+    from cosim.errors import ScenarioError
+    from cosim.master import prepare
+
+    with pytest.raises(ScenarioError) as err:
+        prepare(None, {"simulation": {"model": "3d", "distance": 1.0},
+                       "train": {"parameters": {"secondary.stiffness": 3e5,
+                                                "secondary.stiffness_z": 4e5}}})
+    assert "train.parameters.secondary.stiffness = 300000.0 and train.parameters." \
+        "secondary.stiffness_z = 400000.0: the same value given twice, differently" in str(err.value)

@@ -44,9 +44,11 @@ def test_every_2d_set_is_a_3d_set_and_the_3d_fmu_lists_it():
 
 
 # --- the 2D vertical names in 3D ------------------------------------------------------------
-def _fmu(names):
-    """The one thing `vehicle_parameters3d` reads of an FMU: its variable names."""
-    variables = [SimpleNamespace(name=n) for n in names]
+def _fmu(names, computed=("wheel_radius",)):
+    """What `vehicle_parameters3d` reads of an FMU: its variable names and causalities (the
+    3D car computes its wheel_radius)."""
+    variables = [SimpleNamespace(name=n, causality="parameter") for n in names] + \
+        [SimpleNamespace(name=n, causality="calculatedParameter") for n in computed]
     return SimpleNamespace(model_description=SimpleNamespace(modelVariables=variables))
 
 
@@ -189,3 +191,28 @@ def test_a_3d_name_in_a_2d_run_names_the_3d_model():
                        "train": {"parameters": {"primary.stiffness_y": 1e6}}})
     assert 'train.parameters.primary.stiffness_y: the FMU has no variable of that name (it is ' \
         'a parameter of the 3D car, simulation.model = "3d")' in str(err.value)
+
+
+def test_2d_only_simulation_keys_in_3d_are_warned_and_force_scale_refused(tmp_path):
+    """The 2D detectors and the 2D Newton factor: the 3D run is the same without them (a
+    warning naming key and value); train.force_scale would silently not scale a third-party
+    vehicle3d FMU's forces (a problem). At their defaults: nothing."""
+    from cosim.master3d import two_d_only
+    from cosim.scenario import check_scenario
+
+    problems, warnings = [], []
+    two_d_only(check_scenario({"simulation": {"model": "3d"}}), problems, warnings)
+    assert problems == [] and warnings == []
+    fmu = tmp_path / "car.fmu"
+    fmu.write_bytes(b"x")  # (the scenario check wants the file; two_d_only does not open it)
+    sc = check_scenario({"simulation": {"model": "3d", "max_ringing": 0.5, "relaxation": 0.7,
+                                        "max_contact_losses": 0},
+                         "train": {"fmu": str(fmu), "force_scale": 2.0}})
+    two_d_only(sc, problems, warnings)
+    assert [w.split(":")[0] for w in warnings] == ["simulation.relaxation = 0.7",
+                                                   "simulation.max_ringing = 0.5",
+                                                   "simulation.max_contact_losses = 0"]
+    assert all("not used by the 3D run" in w and "2D only" in w for w in warnings)
+    assert problems == ["train.force_scale = 2.0: 2D only (a 2D vehicle FMU's force per wheel); "
+                        "a vehicle3d FMU takes the wheelset wrench of contract v2 unscaled: "
+                        "leave it out"]

@@ -1,6 +1,6 @@
 """Scenario parameters the FMU cannot take are named, not passed on (a calculatedParameter has no
-setter: pythonfmu would end the instance fatally), and a 2D vehicle name in a 3D run gets its
-3D name."""
+setter: pythonfmu would end the instance fatally), and a 2D vehicle name in a 3D run sets its
+3D name (tests/test_2d_study_in_3d.py: the conflicts)."""
 from __future__ import annotations
 
 import pytest
@@ -23,10 +23,8 @@ def test_a_calculated_parameter_is_refused_by_name():
                in p for p in problems), problems
 
 
-def test_3d_run_names_the_3d_vehicle_parameter():
-    problems = _problems({"simulation": {**SHORT, "model": "3d"},
+def test_3d_run_takes_the_2d_vehicle_names_as_the_3d_ones():
+    plan = prepare(None, {"simulation": {**SHORT, "model": "3d"},
                           "train": {"parameters": {"primary.stiffness": 1.2e6, "wheel_radius": 0.45}}})
-    assert any(p.startswith("train.parameters.primary.stiffness: the FMU has no variable")
-               and "'primary.stiffness_z'" in p for p in problems), problems
-    assert any(p.startswith("train.parameters.wheel_radius = 0.45: cannot be set")
-               and "'wheelset.radius'" in p for p in problems), problems
+    assert plan.vehicle_parameters == {"primary.stiffness_z": 1.2e6, "wheelset.radius": 0.45}
+    assert plan.wheel_radius == 0.45  # the FMU took it: the contact table's r0

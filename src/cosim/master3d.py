@@ -177,6 +177,7 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
     problems += contract
     if contract:  # the probes below need the contract's names
         raise ScenarioError(problems, sc.source)
+    two_d_only(sc, problems, warnings)
     params3d = vehicle_parameters3d(train["parameters"], vfmu, problems)
     lateral = _lateral_values(sc)
     n0 = len(problems)
@@ -237,6 +238,31 @@ def plan_run3d(sc: Scenario, problems: list[str]) -> Plan3D:
                   warnings, vehicle, scheme, layout, vehicle_parameters=params3d, notes=notes)
 
 
+# keys the 3D run does not use: (section, key, what the 2D run does with it)
+_2D_ONLY_WARN = (("simulation", "relaxation", "the 2D iterative scheme's Newton factor"),
+                 ("simulation", "max_ringing", "the 2D ringing detector"),
+                 ("simulation", "max_contact_losses", "the 2D contact-chatter detector"))
+
+
+def two_d_only(sc: Scenario, problems: list[str], warnings: list[str]) -> None:
+    """2D-only keys given (not at their defaults) in a 3D run: a warning where the run is
+    the same without them (a 2D check or tuning), a problem where it would silently differ."""
+    from .scenario import SIMULATION, TRAIN
+    from .schema import Report
+
+    defaults = {"simulation": SIMULATION.check({}, "simulation", Report([])),
+                "train": TRAIN.check({}, "train", Report([]))}
+    for section, key, what in _2D_ONLY_WARN:
+        value = sc[section][key]
+        if value != defaults[section][key]:
+            warnings.append(f"{section}.{key} = {value!r}: not used by the 3D run ({what}, "
+                            "2D only; the 3D run's divergence checks still apply)")
+    if sc["train"]["force_scale"] != defaults["train"]["force_scale"]:
+        problems.append(f"train.force_scale = {sc['train']['force_scale']!r}: 2D only (a 2D "
+                        "vehicle FMU's force per wheel); a vehicle3d FMU takes the wheelset "
+                        "wrench of contract v2 unscaled: leave it out")
+
+
 # 2D vehicle parameter names whose 3D counterpart is named otherwise (same meaning and unit):
 # in 3D the 2D name sets the 3D one, so that a 2D study runs in 3D unchanged
 NAMES_2D_TO_3D = {"primary.stiffness": "primary.stiffness_z",
@@ -248,12 +274,15 @@ NAMES_2D_TO_3D = {"primary.stiffness": "primary.stiffness_z",
 
 def vehicle_parameters3d(values: dict, vfmu, problems: list[str]) -> dict:
     """train.parameters for the 3D car: a 2D name (NAMES_2D_TO_3D) the vehicle FMU does not
-    have sets its 3D name; both given with different values is a problem naming both keys."""
-    has = {v.name for v in vfmu.model_description.modelVariables} if vfmu else set()
+    can set sets its 3D name; both given with different values is a problem naming both keys."""
+    variables = vfmu.model_description.modelVariables if vfmu else []
+    has = {v.name for v in variables}
+    settable = {v.name for v in variables if getattr(v, "causality", "parameter") in
+                ("parameter", "input")}  # (the 3D car computes its wheel_radius: not settable)
     out = dict(values)
     for two, three in NAMES_2D_TO_3D.items():
-        if two not in values or two in has or three not in has:
-            continue  # (an FMU that has the 2D name takes it as given)
+        if two not in values or two in settable or three not in has:
+            continue  # (an FMU that takes the 2D name gets it as given)
         value = out.pop(two)
         if three in values and values[three] != value:
             problems.append(f"train.parameters.{two} = {value!r} and train.parameters.{three} = "

@@ -171,14 +171,19 @@ def test_linear_hertz_in_3d_is_refused_naming_the_key():
     assert problems == ["contact.law = 'linear-hertz': the linearised law is 2D only (the 3D "
                         "model's normal law is Hertz, F = (δ/G)^1.5); give law = 'hertz' or "
                         "set simulation.model = \"2d\""]
-    # law = "hertz" alone: the 2D G, Zhai's conical fit at the wheel radius, and its note
+    # tread alone: the 2D G, Zhai's fit at the wheel radius, and its note
     from cosim.contact import hertz_G
 
-    sc = check_scenario({"simulation": {"model": "3d"}, "contact": {"law": "hertz"}})
-    assert normal_G(sc, 0.43, problems, notes) == hertz_G(0.43)
-    assert len(notes) == 1 and "Zhai's conical fit at r0 = 0.43 m" in notes[0]
-    # no [contact]: the profiles give G (no note)
-    assert normal_G(check_scenario({"simulation": {"model": "3d"}}), 0.43, problems, notes) is None
+    sc = check_scenario({"simulation": {"model": "3d"}, "contact": {"tread": "worn"}})
+    assert normal_G(sc, 0.43, problems, notes) == hertz_G(0.43, "worn")
+    assert len(notes) == 1 and notes[0].startswith("contact.tread = 'worn' (Zhai's fit at "
+                                                   "r0 = 0.43 m): G = 4.253e-08")
+    # law = "hertz" alone (the default scenario's [contact]) and no [contact]: the profiles
+    # give G per point, no note
+    for contact in ({"law": "hertz"}, None):
+        sc = check_scenario({"simulation": {"model": "3d"},
+                             **({"contact": contact} if contact else {})})
+        assert normal_G(sc, 0.43, problems, notes) is None
     assert len(notes) == 1 and len(problems) == 1
 
 

@@ -73,25 +73,26 @@ def _table(key: tuple):
 
 
 def normal_G(sc: Scenario, wheel_radius: float, problems: list[str], notes: list[str]):
-    """The Hertz constant G [m/N^{2/3}] a [contact] table gives the 3D law (None: no table,
-    the profiles' curvatures give G per point; or a problem): a 2D study repeated in 3D keeps
-    its contact stiffness. G as in 2D: `contact.G`, else Zhai's fit at the wheel radius with
-    `contact.tread` (`contact.contact_from_spec`)."""
+    """The Hertz constant G [m/N^{2/3}] a [contact] table gives the 3D law: a 2D study
+    repeated in 3D keeps its contact stiffness. G as in 2D: `contact.G`, else Zhai's fit at
+    the wheel radius with `contact.tread` (`contact.contact_from_spec`). None (the profiles'
+    curvatures give G per point) without G or tread: `law = "hertz"` alone is the 3D law
+    already (and the default scenario's); None also with a problem."""
     from .contact import contact_from_spec
 
-    spec = sc.contact_spec
-    if not spec:
-        return None
+    spec = sc.contact_spec or {}
     if spec.get("law") == "linear-hertz":
         problems.append("contact.law = 'linear-hertz': the linearised law is 2D only (the 3D "
                         "model's normal law is Hertz, F = (δ/G)^1.5); give law = 'hertz' or "
                         "set simulation.model = \"2d\"")
         return None
+    if spec.get("G") is None and spec.get("tread") is None:
+        return None
     law = contact_from_spec(spec, wheel_radius, problems)
     if law is None:
         return None
     given = "contact.G" if spec.get("G") is not None else \
-        f"[contact] (Zhai's {spec.get('tread', 'conical')} fit at r0 = {wheel_radius:g} m)"
+        f"contact.tread = {spec['tread']!r} (Zhai's fit at r0 = {wheel_radius:g} m)"
     notes.append(f"{given}: G = {law.G:.4g} m/N^(2/3) is the normal contact stiffness of every "
                  "wheel-rail point, N = (δ/G)^1.5, in place of the profiles' curvatures "
                  "(the creep ellipses keep them; docs/3d.md)")

@@ -95,3 +95,39 @@ def test_bad_output_keys_are_named():
     _, problems = check_tables({"simulation": {"dt": 1e-4}, "output": {"bands": [[10.0, 8000.0]]}})
     assert problems == ["output.bands[0] = [10.0, 8000.0]: must lie within [0, Nyquist frequency "
                         "1/(2 dt) = 5000 Hz]"]
+
+
+def test_line_loads_have_a_per_metre_reference():
+    """slab.F, base.F and subgrade.F are forces per metre of track [N/m]: their levels are in
+    dB re 1 µN/m, not 'dB re 1 µN' (ISO 1683 has no line-load reference); fastener.F stays N."""
+    for q in ("base.F", "subgrade.F", "slab.F", "monitor[2].base.F", "monitor[1].left.subgrade.F"):
+        assert reference(q) == (1e-6, "N/m"), q
+    assert reference("monitor[1].fastener.F") == (1e-6, "N") and reference("girder.F") == (1e-6, "N")
+    names = ["car1.wheel[1].F", "car1.wheel[1].x", "monitor[1].subgrade.F"]
+    rows = np.column_stack([np.full(T.size, 7e4), 97 * T, multisine()])
+    s = summarize(names, T, rows, {"car1.wheel[1]": 7e4}, T > 0.5, 20.0, bands=[], quantile=0.99)
+    assert s["monitors"]["monitor[1]"]["subgrade.F"]["third_octave"]["unit"] == "dB re 1e-06 N/m"
+
+
+def test_bands_a_record_cannot_hold():
+    """A band starting at or above the record's Nyquist frequency is refused by name (scipy's
+    butter raised a bare ValueError); in the summary it is noted, not a crash (record_every
+    lowers the recorded Nyquist below the one the scenario check uses). A lower edge below
+    1/T of the evaluated record is computed and noted. A record shorter than the filter's
+    default padding is filtered with less padding (a run that stopped after a few steps)."""
+    from cosim.bands import BandError, channel_tables
+
+    with pytest.raises(BandError, match=r"band \[6000, 8000\] Hz: its low edge is at or above the "
+                                        r"Nyquist frequency 5000 Hz"):
+        bandpass(multisine(), DT, 6000.0, 8000.0)
+    with pytest.raises(BandError, match="must be 0 <= low < high"):
+        bandpass(multisine(), DT, 300.0, 200.0)
+    mask = T > 0.5  # 3.5 s evaluated: 1/T = 0.286 Hz
+    out = channel_tables(multisine(), DT, mask, "rail.a", [[0.1, 200.0], [6000.0, 8000.0],
+                                                           [10.0, 200.0]], 0.99)
+    low, above, fine = out["bands"]
+    assert "below 1/T = 0.286 Hz" in low["note"] and low["rms"] > 0
+    assert above["rms"] is None and "Nyquist frequency 5000 Hz" in above["note"]
+    assert "note" not in fine
+    short = bandpass(np.sin(2 * np.pi * 50 * T[:20]), DT, 10.0, 200.0)  # 20 samples < padding 27
+    assert short.shape == (20,) and np.all(np.isfinite(short))

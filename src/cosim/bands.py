@@ -14,7 +14,11 @@
   1.6, 2, 2.5, 3.15, 4, 5, 6.3, 8 x 10^n). A band is reported when its lower edge lies above
   BINS_PER_BAND frequency bins (it holds enough of them) and its upper edge below Nyquist.
   References of ISO 1683:2015 (Table 1): displacement 1 pm, velocity 1 nm/s, acceleration
-  1 µm/s², force 1 µN.
+  1 µm/s², force 1 µN. ISO 1683 has none for a force per metre: the line loads of the layers
+  below the rail (`slab.F`, `base.F`, `subgrade.F`, N/m) are given in dB re 1 µN/m.
+- Limits of a record: a band whose lower edge is at or above the record's Nyquist frequency
+  holds nothing and is refused (BandError); one whose lower edge lies below 1/T (T: the
+  evaluated record's duration) is computed but noted, since the record cannot resolve it.
 """
 from __future__ import annotations
 
@@ -23,25 +27,44 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import CosimError
+
 BUTTERWORTH_ORDER = 4
 HALF_BAND = 10 ** 0.05  # base-10 one-third-octave edge ratio (IEC 61260-1)
 BINS_PER_BAND = 8  # a band narrower than 8 periodogram bins is not reported (too few to average)
 NOMINAL = (1.0, 1.25, 1.6, 2.0, 2.5, 3.15, 4.0, 5.0, 6.3, 8.0)
 REFERENCES = {"a": (1e-6, "m/s2"), "v": (1e-9, "m/s"), "z": (1e-12, "m"), "F": (1e-6, "N")}
 """ISO 1683:2015 reference values by the channel's last name part (`rail.a`: acceleration)."""
+LINE_LOADS = ("slab.F", "base.F", "subgrade.F")
+"""Forces per metre of track [N/m] (cosim.observer.LAYER_FORCE_UNITS): dB re 1e-6 N/m."""
 THIRD_OCTAVE_CSV = "third_octave.csv"
 
 
+class BandError(CosimError, ValueError):
+    """A frequency band a record cannot hold (says which band, the limit and the rule)."""
+
+
 def reference(quantity: str) -> tuple[float, str] | None:
-    """(x_ref, unit) of ISO 1683 for a monitor quantity (`rail.a`, `fastener.F`), None if none."""
+    """(x_ref, unit) of ISO 1683 for a monitor quantity (`rail.a`, `fastener.F`, or a full
+    channel name), None if none; line loads (LINE_LOADS) in N/m."""
+    if ".".join(quantity.rsplit(".", 2)[-2:]) in LINE_LOADS:
+        return 1e-6, "N/m"
     return REFERENCES.get(quantity.rsplit(".", 1)[-1])
 
 
 def bandpass(signal: np.ndarray, dt: float, low: float, high: float) -> np.ndarray:
-    """Zero-phase Butterworth band-pass [low, high] Hz of a signal sampled every dt [s] (axis 0)."""
+    """Zero-phase Butterworth band-pass [low, high] Hz of a signal sampled every dt [s] (axis 0).
+
+    Raises BandError for low >= high or low at or above the Nyquist frequency 1/(2 dt)."""
     from scipy.signal import butter, sosfiltfilt
 
     fs, nyquist = 1.0 / dt, 0.5 / dt
+    if not 0 <= low < high:
+        raise BandError(f"band [{low:g}, {high:g}] Hz: must be 0 <= low < high")
+    if low >= nyquist:
+        raise BandError(f"band [{low:g}, {high:g}] Hz: its low edge is at or above the Nyquist "
+                        f"frequency {nyquist:g} Hz of a record sampled every {dt:g} s (nothing "
+                        "to filter)")
     if low <= 0 and high >= nyquist:
         return np.asarray(signal, dtype=float)
     if high >= nyquist:
@@ -50,7 +73,11 @@ def bandpass(signal: np.ndarray, dt: float, low: float, high: float) -> np.ndarr
         sos = butter(BUTTERWORTH_ORDER, high, btype="low", fs=fs, output="sos")
     else:
         sos = butter(BUTTERWORTH_ORDER, [low, high], btype="band", fs=fs, output="sos")
-    return sosfiltfilt(sos, np.asarray(signal, dtype=float), axis=0)
+    x = np.asarray(signal, dtype=float)
+    # scipy's default padding (as sosfiltfilt computes it) needs a longer record: a short one pads less
+    default = 3 * (2 * len(sos) + 1 - min((sos[:, 2] == 0).sum(), (sos[:, 5] == 0).sum()))
+    pad = min(default, max(x.shape[0] - 1, 0))
+    return sosfiltfilt(sos, x, axis=0, padlen=pad)
 
 
 def statistics(x: np.ndarray, quantile: float) -> dict:
@@ -109,7 +136,18 @@ def channel_tables(x: np.ndarray, dt: float | None, mask: np.ndarray, quantity: 
     raw = statistics(sel, quantile)
     out = {"max_abs": raw["max_abs"], "quantile": quantile, "quantile_abs": raw["quantile_abs"]}
     if dt and bands:
-        out["bands"] = band_statistics(np.nan_to_num(x), dt, bands, quantile, mask)
+        out["bands"] = []
+        duration = len(sel) * dt
+        for lo, hi in bands:
+            try:
+                (row,) = band_statistics(np.nan_to_num(x), dt, [[lo, hi]], quantile, mask)
+            except BandError as e:  # e.g. record_every made the record's Nyquist lower
+                row = {"band_Hz": [float(lo), float(hi)], "max_abs": None, "rms": None,
+                       "quantile_abs": None, "note": str(e)}
+            if 0 < lo < 1.0 / duration and "note" not in row:
+                row["note"] = (f"the low edge {lo:g} Hz is below 1/T = {1.0 / duration:.3g} Hz of "
+                               f"the {duration:.3g} s evaluated: the record cannot resolve it")
+            out["bands"].append(row)
     ref = reference(quantity)
     if dt and ref is not None:
         out["third_octave"] = {"reference": ref[0], "unit": f"dB re {ref[0]:g} {ref[1]}",

@@ -112,3 +112,58 @@ def test_bad_inputs_are_named(run_dir, tmp_path):
         compare(run_dir, bad, CH, shift="soon")
     with pytest.raises(CompareError, match="--band 5 1"):
         compare(run_dir, bad, CH, bands=[[5.0, 1.0]])
+
+
+def test_a_slower_measured_record_is_compared_in_the_common_band(run_dir, tmp_path):
+    """A field record sampled 4x slower (every 4e-4 s: Nyquist 1250 Hz) than the run. A band
+    beyond that Nyquist ends there for both records (like with like: the same 200-1250 Hz
+    band is filtered from the simulated and the measured record); one starting above it is
+    refused naming the band, the record and its Nyquist frequency."""
+    from scipy.signal import decimate
+
+    sim = load_simulated(run_dir, CH)
+    slow = decimate(sim["value"], 4, ftype="fir", zero_phase=True)  # anti-aliased, as a DAQ does
+    meas = _write(tmp_path / "m.csv", sim["time"][::4], slow)
+    r = compare(run_dir, meas, CH, bands=[[200.0, 2000.0]], shift=0.0)
+    row = r["statistics"][1]
+    # the Nyquist frequency of the measured times' median step: 1250 Hz to their round-off
+    assert row["band_Hz"] == pytest.approx([200.0, 1250.0], rel=1e-12)
+    assert row["requested_Hz"] == [200.0, 2000.0]
+    own = compare(run_dir, _write(tmp_path / "s.csv", sim["time"], sim["value"]), CH,
+                  bands=[row["band_Hz"]], shift=0.0)["statistics"][1]["simulated"]
+    assert row["simulated"] == own  # the simulated side filtered in the same 200-1250 Hz band
+    # the FIR anti-alias filter passes 200-1000 Hz unchanged but cuts 1000-1250 Hz: the band
+    # RMS of the slow record is within 15 % of the simulated one (measured: a few %)
+    assert row["measured"]["rms"] == pytest.approx(row["simulated"]["rms"], rel=0.15)
+    with pytest.raises(CompareError, match=r"--band 1500 3000: at or above the Nyquist frequency "
+                                           r"1250 Hz of the measured record"):
+        compare(run_dir, meas, CH, bands=[[1500.0, 3000.0]], shift=0.0)
+
+
+def test_a_spectrum_without_a_hz_header_is_named_not_read_as_a_time_history(run_dir, tmp_path):
+    """Band centres 50 Hz ... 2 kHz under a header without 'Hz' were read as a 2000 s time
+    history and correlated on the run's time grid (a memory failure for a 1e-5 s step); now a
+    clear error says how to read it, and --kind spectrum does."""
+    summary = json.loads((run_dir / "summary.json").read_text())
+    t = summary["monitors"]["monitor[1]"]["rail.a"]["third_octave"]
+    meas = _write(tmp_path / "s.csv", t["centre_Hz"], np.array(t["level_dB"]) + 2.0,
+                  header="centre, level")
+    with pytest.raises(CompareError, match="looks like one-third-octave band centres.*--kind spectrum"):
+        compare(run_dir, meas, CH)
+    r = compare(run_dir, meas, CH, kind="spectrum")
+    assert all(x["difference_dB"] == pytest.approx(2.0, abs=1e-6) for x in r["third_octave"])
+    # read as a time history on purpose: refused before the correlation grid is made
+    long = _write(tmp_path / "l.csv", [0.0, 1.0e4], [0.0, 1.0])
+    with pytest.raises(CompareError, match=r"spans 1e\+04 s.*give --shift SECONDS"):
+        compare(run_dir, long, CH)
+
+
+def test_a_damaged_summary_is_named(tmp_path, run_dir):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    (copy / "summary.json").write_text("{not json")
+    with pytest.raises(CompareError, match="summary.json: not a readable summary"):
+        load_simulated(copy, CH)
+    assert main(["compare", str(copy), str(copy / "summary.json"), "--channel", CH]) == 2

@@ -41,7 +41,10 @@ def load_simulated(results: Path, channel: str) -> dict:
     results = Path(results)
     summary = {}
     if (results / "summary.json").is_file():
-        summary = json.loads((results / "summary.json").read_text())
+        try:
+            summary = json.loads((results / "summary.json").read_text())
+        except (ValueError, OSError) as e:
+            raise CompareError(f"{results / 'summary.json'}: not a readable summary ({e})") from None
     names, data = _read_timeseries(results)
     if channel not in names:
         close = [n for n in names if n.split(".")[-1] == channel.split(".")[-1]][:8]
@@ -116,6 +119,10 @@ def load_measured(path: Path, kind: str = "auto") -> dict:
     axis, value = np.array(axis), np.array(value)
     if kind == "auto":
         kind = "spectrum" if ("hz" in header or "freq" in header) else "time"
+        if kind == "time" and _looks_like_band_centres(axis):
+            raise CompareError(f"{path}: the first column ({axis[0]:g} ... {axis[-1]:g}) looks like "
+                               "one-third-octave band centres [Hz], but no header names Hz: "
+                               "give --kind spectrum (or --kind time for a time history)")
     if not (np.all(np.isfinite(axis)) and np.all(np.isfinite(value))):
         raise CompareError(f"{path}: values must be finite numbers")
     if kind == "time" and np.any(np.diff(axis) <= 0):
@@ -124,9 +131,28 @@ def load_measured(path: Path, kind: str = "auto") -> dict:
     return {"kind": kind, "axis": axis, "value": value}
 
 
+def _looks_like_band_centres(axis: np.ndarray) -> bool:
+    """Every value within a sixth of a band of a base-10 one-third-octave centre, increasing,
+    spanning at least 3 bands (a time history sampled like that is implausible)."""
+    if axis.size < 3 or np.any(axis <= 0) or np.any(np.diff(axis) <= 0):
+        return False
+    k = 10 * np.log10(axis)
+    return bool(np.all(np.abs(k - np.round(k)) < 1 / 6) and np.round(k[-1] - k[0]) >= 2)
+
+
+MAX_SHIFT_SAMPLES = 20_000_000
+"""Samples of the measured record on the simulated time grid that `shift = auto` correlates
+(160 MB); a longer record gets a clear error instead of a memory failure."""
+
+
 def find_shift(t: np.ndarray, sim: np.ndarray, t_meas: np.ndarray, meas: np.ndarray) -> float:
     """Shift [s] to add to the measured times for the largest cross-correlation with `sim`."""
     dt = t[1] - t[0]
+    n_grid = (t_meas[-1] - t_meas[0]) / dt
+    if n_grid > MAX_SHIFT_SAMPLES:
+        raise CompareError(f"--shift auto: the measured record spans {t_meas[-1] - t_meas[0]:.4g} s, "
+                           f"{n_grid:.3g} steps of the run's {dt:g} s (at most {MAX_SHIFT_SAMPLES:.0e}): "
+                           "cut it to the train's passage or give --shift SECONDS")
     grid_t = np.arange(t_meas[0], t_meas[-1], dt)
     m = np.interp(grid_t, t_meas, meas) - np.mean(meas)
     s = sim - np.mean(sim)
@@ -198,9 +224,21 @@ def compare(results, measured, channel: str, bands=(), quantile: float = 0.99,
     report["interval_s"] = [float(lo_t), float(hi_t)]
     table = [{"band_Hz": "raw", "simulated": statistics(y[ws], quantile),
               "measured": statistics(mea["value"][wm], quantile)}]
-    for (lo, hi), a, b in zip(bands, band_statistics(np.nan_to_num(y), dt, bands, quantile, ws),
-                              band_statistics(mea["value"], dtm, _clip(bands, dtm), quantile, wm)):
-        table.append({"band_Hz": [float(lo), float(hi)], "simulated": _stats(a), "measured": _stats(b)})
+    for lo, hi in bands:
+        for who, step in (("simulated", dt), ("measured", dtm)):
+            if lo >= 0.5 / step:
+                raise CompareError(f"--band {lo:g} {hi:g}: at or above the Nyquist frequency "
+                                   f"{0.5 / step:g} Hz of the {who} record (sampled every "
+                                   f"{step:.4g} s)")
+    # like with like: a band beyond the slower record's Nyquist frequency ends there for both
+    common = _clip(bands, max(dt, dtm))
+    for (lo, hi), (lo_c, hi_c), a, b in zip(
+            bands, common, band_statistics(np.nan_to_num(y), dt, common, quantile, ws),
+            band_statistics(mea["value"], dtm, common, quantile, wm)):
+        row = {"band_Hz": [float(lo_c), float(hi_c)], "simulated": _stats(a), "measured": _stats(b)}
+        if hi_c < hi:
+            row["requested_Hz"] = [float(lo), float(hi)]
+        table.append(row)
     for row in table:
         row["difference"] = {k: row["measured"][k] - row["simulated"][k] for k in row["simulated"]}
     report["statistics"] = table
@@ -222,8 +260,9 @@ def _stats(row: dict) -> dict:
 
 
 def _clip(bands, dt):
-    """Bands for a record sampled every dt: an upper edge beyond its Nyquist becomes a high-pass."""
-    return [[lo, min(hi, 0.5 / dt)] for lo, hi in bands]
+    """Bands for a record sampled every dt: an upper edge beyond its Nyquist ends there (a
+    high-pass at the lower edge)."""
+    return [[float(lo), float(min(hi, 0.5 / dt))] for lo, hi in bands]
 
 
 def _nearest(levels: dict, c: float):
@@ -298,6 +337,9 @@ def format_report(report: dict) -> str:
         lines.append(f"{'band [Hz]':>16} {'':>10} {'max |x|':>12} {'RMS':>12} {f'q{q:g} |x|':>12}")
         for row in report["statistics"]:
             band = "raw" if row["band_Hz"] == "raw" else f"{row['band_Hz'][0]:g}-{row['band_Hz'][1]:g}"
+            if "requested_Hz" in row:
+                lines.append(f"{'':>16} (band {row['requested_Hz'][0]:g}-{row['requested_Hz'][1]:g} "
+                             "Hz asked: it ends at the Nyquist frequency of the slower record)")
             for who in ("simulated", "measured", "difference"):
                 s = row[who]
                 lines.append(f"{band if who == 'simulated' else '':>16} {who:>10} "

@@ -137,6 +137,45 @@ def test_slab_layers_of_a_long_track_carry_the_wheel_load():
     assert out["rail.z"][0] > out["slab.z"][0] > out["base.z"][0] > 0
 
 
+def test_slab_line_loads_under_a_wheel_against_continuous_layered_beams():
+    """Default slab track, 65 m, 70 kN at a fastener in the middle, no gravity. Independent
+    estimate: the rail, slab and base as three infinite Euler-Bernoulli beams, the fasteners
+    smeared to k_f/s per metre, the mortar and the subgrade as Winkler layers, solved in the
+    wavenumber domain, w_i(0) = (1/pi) int_0^inf W_i(xi) dxi. Closed-form bound: with a rigid
+    mortar the slab and base are one beam on the subgrade, line load P beta/2 under a point load
+    (Hetenyi), beta = (k_sg/(4 (EI_slab + EI_base)))^(1/4) = 0.861 1/m: 30.1 kN/m; the rail spreads
+    the load, so the subgrade line load is lower (26.64 kN/m by the layered beams).
+
+    Tolerance 1 %: the discrete fasteners (beta_rail s = 0.8) change the subgrade's share by
+    much less than the rail's deflection (measured: subgrade.F +0.17 %, rail.z -0.5 %); the
+    mortar's line load right under a fastener is a local peak the smeared model cannot have
+    (64 kN/m vs 42.6 kN/m smeared), so only its bounds are checked."""
+    from scipy.integrate import quad
+
+    L = 65.0
+    m = model("slab", L)
+    sec = m.layout.sections[0]
+    sl, f, rail = sec.params, sec.fastener, m.layout.rail
+    EI = (rail.E * rail.I, sl.E * sl.I, sl.base_E * sl.base_I)
+    kf, km, ks = f.stiffness / f.spacing, sl.mortar_stiffness, sl.subgrade_stiffness
+
+    def W(xi):
+        A = np.array([[EI[0] * xi ** 4 + kf, -kf, 0.0],
+                      [-kf, EI[1] * xi ** 4 + kf + km, -km],
+                      [0.0, -km, EI[2] * xi ** 4 + km + ks]])
+        return np.linalg.solve(A, [P, 0.0, 0.0])
+
+    w = [quad(lambda xi: W(xi)[i], 0.0, 60.0, limit=400)[0] / np.pi for i in range(3)]
+    beta = (ks / (4 * (EI[1] + EI[2]))) ** 0.25
+    m.static_solve(np.array([32.5]), np.array([P]))
+    out = m.monitor(np.array([32.5]))
+    assert out["subgrade.F"][0] == pytest.approx(ks * w[2], rel=0.01)
+    assert out["base.F"][0] == out["subgrade.F"][0] < P * beta / 2
+    assert out["base.z"][0] == pytest.approx(w[2], rel=0.01)
+    assert out["rail.z"][0] == pytest.approx(w[0], rel=0.01)
+    assert km * (w[1] - w[2]) < out["slab.F"][0] < P / f.spacing  # spread, but < P per bay
+
+
 def test_layer_velocity_and_acceleration_follow_newmark():
     """z, v, a of a layer are the same linear functional of u, v, a: over a step they obey the
     average-acceleration rule v1 = v0 + dt (a0 + a1) / 2, z1 = z0 + dt v0 + dt^2 (a0 + a1) / 4

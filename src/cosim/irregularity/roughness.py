@@ -21,8 +21,11 @@ Sources:
   p(x) ∝ sqrt(1 − x²/a²) along the rolling direction, whose transform is
   |H(Ωa)| = |2 J1(Ωa)/(Ωa)| (a: patch half-length) — the simplest of the contact filters of
   P. J. Remington, "Wheel/rail rolling noise, I", J. Acoust. Soc. Am. 81 (1987) 1805–1823, and
-  D. J. Thompson, Railway Noise and Vibration (Elsevier 2009) §5.4; EN 15610:2009 tabulates a
-  filter of the same kind. It is applied to the PSD as |H|².
+  D. J. Thompson, Railway Noise and Vibration (Elsevier 2009) §5.4. EN 15610 measures roughness
+  without one (its 2019 edition excludes "the effect of wheel-rail interaction, such as a
+  contact filter" from its scope, 1.3 b); tabulated filters for given wheel diameters and
+  loads are those of the CNOSSOS-EU rolling-noise method (Directive (EU) 2015/996, not
+  checked here). It is applied to the PSD as |H|².
 - Hertz patch: a = (3 F R_e / (4 E*))^(1/3), R_e = sqrt(R_wheel · R_rail), E* = E/(2(1 − ν²))
   (a circular-contact approximation of the wheel/rail ellipse; Johnson, Contact Mechanics, §4.2).
 

@@ -124,8 +124,10 @@ def test_bands_a_record_cannot_hold():
         bandpass(multisine(), DT, 300.0, 200.0)
     mask = T > 0.5  # 3.5 s evaluated: 1/T = 0.286 Hz
     out = channel_tables(multisine(), DT, mask, "rail.a", [[0.1, 200.0], [6000.0, 8000.0],
-                                                           [10.0, 200.0]], 0.99)
-    low, above, fine = out["bands"]
+                                                           [10.0, 200.0], [500.0, 8000.0]], 0.99)
+    low, above, fine, high_pass = out["bands"]
+    assert "a high-pass at 500 Hz" in high_pass["note"]
+    assert high_pass["rms"] == pytest.approx(5 / np.sqrt(2), rel=5e-3)  # the 1000 Hz sine
     assert "below 1/T = 0.286 Hz" in low["note"] and low["rms"] > 0
     assert above["rms"] is None and "Nyquist frequency 5000 Hz" in above["note"]
     assert "note" not in fine

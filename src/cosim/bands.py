@@ -18,7 +18,8 @@
   below the rail (`slab.F`, `base.F`, `subgrade.F`, N/m) are given in dB re 1 µN/m.
 - Limits of a record: a band whose lower edge is at or above the record's Nyquist frequency
   holds nothing and is refused (BandError); one whose lower edge lies below 1/T (T: the
-  evaluated record's duration) is computed but noted, since the record cannot resolve it.
+  evaluated record's duration) is computed but noted, since the record cannot resolve it, and
+  so is one whose upper edge lies beyond the Nyquist frequency (it is a high-pass there).
 """
 from __future__ import annotations
 
@@ -144,6 +145,9 @@ def channel_tables(x: np.ndarray, dt: float | None, mask: np.ndarray, quantity: 
             except BandError as e:  # e.g. record_every made the record's Nyquist lower
                 row = {"band_Hz": [float(lo), float(hi)], "max_abs": None, "rms": None,
                        "quantile_abs": None, "note": str(e)}
+            if hi > 0.5 / dt and "note" not in row:
+                row["note"] = (f"the high edge {hi:g} Hz is beyond the Nyquist frequency "
+                               f"{0.5 / dt:g} Hz of the record: a high-pass at {lo:g} Hz")
             if 0 < lo < 1.0 / duration and "note" not in row:
                 row["note"] = (f"the low edge {lo:g} Hz is below 1/T = {1.0 / duration:.3g} Hz of "
                                f"the {duration:.3g} s evaluated: the record cannot resolve it")

@@ -73,6 +73,8 @@ def _print_studies_summary(s: dict) -> None:
             print(f"{car} carbody centre: {wz}W_b RMS {c['Wb_rms_m_s2']:.3f} m/s² (ISO 2631-4, "
                   f"EN 12299 C_Cz max {c['Cz_max_m_s2']:.3f} m/s²), W_k RMS "
                   f"{c['Wk_rms_m_s2']:.3f} m/s² (ISO 2631-1)")
+    for n in s.get("notes") or []:  # how the plan read the scenario (e.g. [contact] G in 3D)
+        print(f"cosim: note: {n}", file=sys.stderr)
     for w in s.get("warnings") or []:
         print(f"cosim: warning: {w}", file=sys.stderr)
 

@@ -245,7 +245,7 @@ def system_structure(plan, start: dict, fmus: dict[str, Path], irregularity_csv:
     from fmpy import read_model_description
 
     sc = plan.scenario
-    train, track = sc["train"], sc["track"]
+    train = sc["train"]
     ET.register_namespace("", OSP_NAMESPACE)
     q = lambda tag: f"{{{OSP_NAMESPACE}}}{tag}"  # noqa: E731 - qualified tag
     root = ET.Element(q("OspSystemStructure"), version="0.1")

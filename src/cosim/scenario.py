@@ -448,10 +448,12 @@ def _consistency(c) -> None:
     if c["output"]["filter_cutoff"] >= 0.5 / sim["dt"]:
         report.warn("output.filter_cutoff", c["output"]["filter_cutoff"], "is at or above the "
                     f"Nyquist frequency 1/(2 dt) = {0.5 / sim['dt']:g} Hz: nothing is filtered")
+    # the bands are evaluated on the recorded samples: every record_every-th step
+    recorded_nyquist = 0.5 / (sim["dt"] * sim["record_every"])
     for i, (lo, hi) in enumerate(c["output"]["bands"]):
-        if lo < 0 or hi > 0.5 / sim["dt"]:
+        if lo < 0 or hi > recorded_nyquist:
             report.bad(f"output.bands[{i}]", [lo, hi], "must lie within [0, Nyquist frequency "
-                       f"1/(2 dt) = {0.5 / sim['dt']:g} Hz]")
+                       f"of the record 1/(2 dt record_every) = {recorded_nyquist:g} Hz]")
     if train["fmu"] is None and train["force_scale"] != 1.0:
         report.key("train.force_scale", "only for a third-party vehicle FMU (train.fmu)")
     if sim["model"] == "2d":

@@ -3,7 +3,6 @@ contact[k].z_free and contact[k].compliance[j]), the master solves the contact w
 steps once. It must reproduce the monolithic reference (which solves the same equations in one
 process) to round-off, with one track solve per macro step."""
 import numpy as np
-import pytest
 
 from cosim.master import prepare, run_scenario
 from cosim.reference import Monolithic

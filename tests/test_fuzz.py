@@ -7,7 +7,6 @@ under a minute. `FUZZ_EXAMPLES=5000 pytest tests/test_fuzz.py` searches harder.
 """
 from __future__ import annotations
 
-import datetime
 import io
 import os
 import zipfile

@@ -1,6 +1,5 @@
 """The `transition` substructure: ties to a continuum neighbour, the wedge zone and material,
 graded layers, the abutment wall, bad input."""
-import math
 
 import numpy as np
 import pytest

@@ -15,11 +15,15 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import CosimError, ParameterError, RunStopped, ScenarioError
 from .scenario import Scenario
+
+if TYPE_CHECKING:  # master imports this module (the circle issue 17 removes)
+    from .master import Outcome
 
 
 @dataclass
@@ -423,7 +427,7 @@ def instantiate3d(plan: Plan3D, stack: ExitStack):
     return System3D(cars, Track3D(tslave, plan.n_wheelsets, plan.monitor_names))
 
 
-def run3d(plan: Plan3D, out_dir: Path, progress: bool, write: bool, stop) -> "Outcome":
+def run3d(plan: Plan3D, out_dir: Path, progress: bool, write: bool, stop) -> Outcome:
     """Run a 3D plan; write results (also after a failure); return the outcome."""
     from .coupling3d import Interaction3D, make_scheme3d
     from .execution import Limits, run_loop

@@ -225,3 +225,37 @@ def test_ride_comfort(capsys):
     printed = capsys.readouterr().out
     assert "Sperling Wz 1." in printed and "(ISO 2631-4, EN 12299 C_Cz max" in printed
     assert "(ISO 2631-1)" in printed
+
+
+def test_field_comparison(tmp_path):
+    """examples/field_comparison.toml shortened to the first bogie passing monitors moved to
+    x = 45 m (the full run, 84 000 steps of 1e-5 s, is quoted in docs/validation.md): the
+    roughness makes the rail acceleration broadband, and every layer's channels get their band
+    statistics and one-third-octave levels."""
+    monitors = [45.0, {"x": 45.0, "layer": "base"}, {"x": 45.0, "layer": "subgrade"}]
+    _, out = run("field_comparison.toml", tmp_path, simulation={"distance": 14.0},
+                 track={"monitors": monitors})
+    m = out.summary["monitors"]
+    rail = {tuple(b["band_Hz"]): b for b in m["monitor[1]"]["rail.a"]["bands"]}
+    # short-wave roughness excites the rail above 200 Hz far more than the long waves below it
+    # (full run: 401 vs 62.7 m/s2 band maxima); a margin of 2x for the short record
+    assert rail[(200.0, 2000.0)]["max_abs"] > 2 * rail[(0.5, 200.0)]["max_abs"]
+    for point, channel in (("monitor[1]", "slab.a"), ("monitor[2]", "base.a"),
+                           ("monitor[3]", "subgrade.F")):
+        assert m[point][channel]["bands"] and m[point][channel]["third_octave"]["level_dB"], channel
+    # the slab is stiffly bonded to the base: the base moves no more than the slab
+    assert m["monitor[2]"]["base.a"]["max_abs"] <= 1.01 * m["monitor[1]"]["slab.a"]["max_abs"]
+    assert (tmp_path / "field_comparison.toml" / "third_octave.csv").is_file()
+
+
+def test_3d_harmonic(tmp_path):
+    """examples/3d_harmonic.toml, the first 3 m of the run (its full run is in docs/3d.md): the 3D
+    summary gives every wheel its Q, Y and Y/Q, and the static wheel load is CRH3's."""
+    _, out = run("3d_harmonic.toml", tmp_path, simulation={"distance": 3.0})
+    wheels = out.summary["wheels"]
+    assert len(wheels) == 8  # 4 wheelsets x (left, right)
+    for name, w in wheels.items():
+        assert w["max_lateral_force_N"] is not None and w["max_derailment_coefficient"] is not None
+    # the first 3 m lie before the waves (they start at 60 m): after the static start, Q stays
+    # within 10 % of CRH3's 76 kN static wheel load (the waves then give 55-110 kN, docs/3d.md)
+    assert 0.9 * 76.0e3 < out.summary["min_force_N"] < out.summary["max_force_N"] < 1.1 * 76.0e3

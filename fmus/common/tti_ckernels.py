@@ -1,7 +1,8 @@
 """Small C kernels, compiled on first use and loaded with ctypes, or None (the numpy path).
 
-A kernel module holds its C source as a string (so the FMU build, which packs `*.py` files,
-carries it and its hash rebuilds the FMU when it changes). `load(name, source, signatures)`
+A kernel module `x.py` keeps its C source in `x.c` beside it (`source(__file__)` reads it; the
+FMU build packs the `*.c` files with the `*.py` and hashes both, the wheel ships them as
+package data), and may join it to other modules' sources. `load(name, source, signatures)`
 compiles the source with the system C compiler (`$CC`, else cc or gcc; -O2, no
 -march=native: the same arithmetic on every x86-64) into the kernel cache, in a file named by
 the hash of source and flags, written under a temporary name and renamed (concurrent
@@ -69,6 +70,13 @@ def _build(name: str, source: str) -> Path:
             raise OSError(f"{cc} failed: {first}")
         os.replace(lib, target)
     return target
+
+
+def source(module_file: str) -> str:
+    """The C source of the kernel module `module_file` (its `__file__`): the file of the same
+    name with the suffix `.c` beside it, as written (bytes decoded as UTF-8, no newline
+    translation: the compiler sees exactly that text)."""
+    return Path(module_file).with_suffix(".c").read_bytes().decode("utf-8")
 
 
 def load(name: str, source: str, signatures: dict) -> ctypes.CDLL | None:

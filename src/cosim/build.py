@@ -2,7 +2,8 @@
 
 Each FMU lives in `fmus/<name>/`: the facade script `tti_<name>_fmu.py` (one Fmi2Slave
 subclass), its physics modules and packages (every other `*.py` and every package directory
-there, e.g. `fmus/track/tti_track/`) and the shared `fmus/common/*.py`.
+there, e.g. `fmus/track/tti_track/`), the C sources of its kernels (`*.c` beside the modules
+that compile them) and the shared `fmus/common/*.py`.
 An FMU is rebuilt only when those sources, the build options or pythonfmu change: the
 cache key is a hash of all three. The pythonfmu build runs in a subprocess because it
 imports the facade by module name, which must not leak into the master's interpreter.
@@ -68,6 +69,7 @@ class FMUSource:
             raise FMUError(f"FMU source {script} is missing")
         # another FMU's facade in the same folder is not part of this one
         files = sorted(p for p in folder.glob("*.py") if p != script and not p.name.endswith("_fmu.py"))
+        files += sorted(folder.glob("*.c"))  # kernel sources, read beside their modules
         files += sorted(p for p in folder.iterdir() if (p / "__init__.py").is_file())
         files += sorted((root / "common").glob("*.py"))
         return cls(name, script, files)
@@ -76,7 +78,8 @@ class FMUSource:
         """Every source file the FMU is built from (package directories expanded)."""
         out = []
         for p in [self.script, *self.project_files]:
-            out += sorted(q for q in p.rglob("*.py") if "__pycache__" not in q.parts) if p.is_dir() else [p]
+            out += sorted(q for q in p.rglob("*") if q.suffix in (".py", ".c")
+                          and "__pycache__" not in q.parts) if p.is_dir() else [p]
         return out
 
     def digest(self, options: dict) -> str:

@@ -303,6 +303,16 @@ def test_no_workers_is_a_clear_error(study, tmp_path, capsys, workers):
     assert not (tmp_path / "out").exists()
 
 
+def test_more_workers_than_four_per_core_is_a_clear_error(study, tmp_path, capsys, monkeypatch):
+    # 100000 made LocalCluster start processes until it hung, then a traceback at exit
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert main(["sweep", str(study("")), "-o", str(tmp_path / "out"), "--workers", "9"]) == 2
+    err = capsys.readouterr().err
+    assert "--workers 9: at most 8 worker processes (4 x the 2 cores" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("address", ["ucx://127.0.0.1:8786", "tls://127.0.0.1:8786",
                                      "ws://127.0.0.1:8786"])
 def test_other_protocols_are_a_clear_error(address):

@@ -195,7 +195,7 @@ def _add_sweep_parser(sub) -> None:
     w.add_argument("-o", "--output", required=True,
                    help="study directory (locked while the sweep runs; a rerun reuses the cases "
                         "whose scenario and FMUs are unchanged)")
-    w.add_argument("--workers", type=int, help="worker processes of the local cluster, >= 1 "
+    w.add_argument("--workers", type=int, help="worker processes of the local cluster, 1 to 4 x cores "
                    "(default: cores)")
     w.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing Dask scheduler, tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")

@@ -479,11 +479,20 @@ def _timeout_s(timeout) -> float:
     return float(parse_timedelta(timeout, default="s"))
 
 
+WORKERS_PER_CORE = 4  # a case is one CPU-bound process: more workers than this only wait
+
+
 def check_workers(workers: int | None) -> None:
+    """--workers: an integer in 1..4 x the cores (100000 processes hung the machine's start)."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise CosimError(f"--workers {workers}: the number of worker processes must be an "
                          "integer >= 1 (omitted: one per core)")
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > WORKERS_PER_CORE * cores:
+        raise CosimError(f"--workers {workers}: at most {WORKERS_PER_CORE * cores} worker "
+                         f"processes ({WORKERS_PER_CORE} x the {cores} cores: each case is one "
+                         "CPU-bound process, more would only wait; omitted: one per core)")
 
 
 def connect(workers: int | None = None, scheduler: str | None = None, timeout: str = "10s"):

@@ -58,3 +58,30 @@ def test_help_names_units_and_defaults(capsys):
         out = capsys.readouterr().out
         for w in words:
             assert w in out, (argv, w)
+
+
+def test_a_run_error_does_not_hide_the_files_that_were_not_written(monkeypatch, tmp_path, capsys):
+    """A checkpoint that fails on a full disk stops the run; the results written then also fail:
+    both are said (the files lost were only in summary.json, behind 'the results were written')."""
+    from types import SimpleNamespace
+
+    from cosim import master
+    from cosim.errors import RunStopped
+
+    summary = {"steps": 100, "end_time_s": 0.01, "wall_time_s": 0.2, "real_time_factor": 0.05,
+               "scheme": {"scheme": "exact", "iterations_mean": 1.0}, "max_force_N": None,
+               "write_errors": {"timeseries.h5": "not written: 32768 bytes free on the disk",
+                                "plots": "No space left on device"}}
+    error = RunStopped("could not write the checkpoint after step 100 (No space left on device)",
+                       reason="write-failed")
+    scenario = type("S", (dict,), {"source": "<test>"})(output={"directory": str(tmp_path)})
+    plan = SimpleNamespace(warnings=[], scenario=scenario)
+    monkeypatch.setattr(master, "prepare", lambda *a, **k: plan)
+    monkeypatch.setattr(master, "run_scenario", lambda *a, **k: master.Outcome(
+        None, summary, [tmp_path / "summary.json"], error))
+    assert main(["run", "-q", "-o", str(tmp_path)]) == 3
+    err = capsys.readouterr().err
+    assert "cosim: error: could not write the checkpoint after step 100" in err
+    assert ("cosim: error: writing the results failed: timeseries.h5: not written: 32768 bytes "
+            "free on the disk; plots: No space left on device") in err
+    assert "the other results up to that point were written" in err

@@ -55,7 +55,13 @@ def _cmd_run(args) -> int:
         print(f"  wrote {f}")
     if outcome.error is not None:
         print(f"cosim: error: {outcome.error}", file=sys.stderr)
-        print("cosim: the results up to that point were written", file=sys.stderr)
+        failed = s.get("write_errors") or {}
+        if failed and not str(outcome.error).startswith("writing the results failed"):
+            # the run's own error (a checkpoint on a full disk) must not hide the files lost
+            print("cosim: error: writing the results failed: " + "; ".join(
+                f"{k}: {v}" for k, v in failed.items()), file=sys.stderr)
+        print(f"cosim: the {'other ' if failed else ''}results up to that point were written",
+              file=sys.stderr)
         return 3
     return 0
 

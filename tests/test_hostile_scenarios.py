@@ -269,7 +269,7 @@ def test_a_continuum_element_of_ten_microns_is_refused_before_anything_is_built(
 HOSTILE_23 = [
     # settlement combinations that were silently reinterpreted
     (SECTIONS + '[track.settlement]\nshape = "cosine"\npoints = [[0.0, 0.0], [100.0, 0.01]]\n',
-     'track.settlement.shape = \'cosine\': points need shape = "points" (or no shape)'),
+     'track.settlement.shape = \'cosine\': points needs shape = "points" (or no shape)'),
     (SECTIONS + '[track.settlement]\npoints = [[0.0, 0.0], [100.0, 0.01]]\nfile = "s.csv"\n',
      "track.settlement.file: give points or file, not both"),
     (SECTIONS + '[track.settlement]\nvalue = [0.0, 0.02]\n',
@@ -324,6 +324,22 @@ def test_a_window_margin_of_zero_is_warned(tmp_path):
                for w in load_scenario(p).warnings)
     p.write_text("[track]\nlength = 400.0\n[track.window]\nlength = 125.0\nmargin = 20.0\n")
     assert not load_scenario(p).warnings
+
+
+def test_a_settlement_without_gravity_is_warned_by_key_not_by_a_shortened_table(tmp_path):
+    """The warning printed the whole settlement table cut at 80 characters and closed with ']'."""
+    from cosim.schema import show
+
+    p = tmp_path / "s.toml"
+    (tmp_path / "s.csv").write_text("x,s\n0,0\n100,0.01\n")
+    p.write_text(SECTIONS.replace("gravity = true", "gravity = false")
+                 + '[track.settlement]\nfile = "s.csv"\n')
+    assert load_scenario(p).warnings == [
+        "track.settlement: without track.gravity: supports that lift off need the self-weight's "
+        "preload (set gravity = true)"]
+    long = {"k": "v" * 100}
+    assert show(long).endswith(" ...}") and len(show(long)) == 80  # a dict is cut as a dict
+    assert show(list(range(100))).endswith(" ...]") and show("x" * 100).endswith(" ...")
 
 
 def test_a_none_override_in_the_python_api_is_a_problem():

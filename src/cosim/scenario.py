@@ -19,7 +19,7 @@ from .limits import TABLE as LIMITS
 from .limits import SizeLimits, check_sizes
 from .schema import (INVALID, REQUIRED, Array, Choice, Either, Flag, Integer, Key, Number, Pair,
                      Report, Rule, Scalar, Table, Tables, Text, Type, at_least_one, between, ge,
-                     le, markdown, non_negative, positive)
+                     join, le, markdown, non_negative, positive)
 from .track_bounds import mesh_problems, preset_problems, section_problems
 
 SCHEMES = ("lagged", "gauss-seidel", "iterative", "exact")
@@ -355,8 +355,9 @@ def _track_layout(c) -> None:
                          f"track is section[{here.index}] ({here.kind}); stresses at a depth need "
                          f"a {' or '.join(CONTINUUM_KINDS)} section")
     if c["settlement"] is not None and not c["gravity"]:
-        c.warn("settlement", c["settlement"], "without track.gravity: supports that lift off "
-               "need the self-weight's preload (set gravity = true)")
+        c.report.warnings.append(f"{join(c.path, 'settlement')}: without track.gravity: "
+                                 "supports that lift off need the self-weight's preload (set "
+                                 "gravity = true)")
     if "length" not in c.given:
         c.values["length"] = end
     elif abs(c["length"] - end) > 1e-9 * max(1.0, end):
@@ -415,7 +416,7 @@ def _settlement(c) -> None:
     shape = c["shape"] if c.ok("shape") else None
     if table:
         if shape in ("linear", "cosine"):
-            c.fail("shape", shape, f"{' and '.join(sorted(table))} need shape = \"points\" (or no "
+            c.fail("shape", shape, f"{' and '.join(sorted(table))} need{'s' if len(table) == 1 else ''} shape = \"points\" (or no "
                    "shape): a linear or cosine profile is given by x and value")
         for k in sorted(given & {"x", "value"}):
             c.fail_key(k, f"not used with {' and '.join(sorted(table))} (the profile is the "

@@ -45,7 +45,10 @@ def show(value) -> str:
         text = repr(value)
     except RecursionError:  # pragma: no cover - TOML values cannot be self-referential
         text = f"<{type(value).__name__}>"
-    return text if len(text) <= _REPR_MAX else text[: _REPR_MAX - 5] + " ...]"
+    if len(text) <= _REPR_MAX:
+        return text
+    close = {"[": "]", "{": "}", "(": ")"}.get(text[0], "")  # a dict shortened ends in "}"
+    return text[: _REPR_MAX - 5] + " ..." + close
 
 
 def problem(path: str, value, rule: str) -> str:

@@ -335,8 +335,8 @@ def test_a_settlement_without_gravity_is_warned_by_key_not_by_a_shortened_table(
     p.write_text(SECTIONS.replace("gravity = true", "gravity = false")
                  + '[track.settlement]\nfile = "s.csv"\n')
     assert load_scenario(p).warnings == [
-        "track.settlement: without track.gravity: supports that lift off need the self-weight's "
-        "preload (set gravity = true)"]
+        ("track.settlement: without track.gravity: supports that lift off need the self-weight's "
+         "preload (set gravity = true)")]
     long = {"k": "v" * 100}
     assert show(long).endswith(" ...}") and len(show(long)) == 80  # a dict is cut as a dict
     assert show(list(range(100))).endswith(" ...]") and show("x" * 100).endswith(" ...")

@@ -9,6 +9,9 @@ Case: default-like (CRH3 at 350 km/h on slab track, German low-interference irre
 the 0.3 mm welded joint), 0.03 s across the weld. libcosim's exchange is explicit with one
 step more delay than the project's `lagged` scheme; at dt = 5e-5 s it rings on this stiff
 track (observed peak 174 kN against 108 kN), so the case runs at dt = 2.5e-5 s and 1.25e-5 s.
+Over the whole default scenario 2.5e-5 s rings too (from 0.8 s on), so the export accepts
+1.25e-5 s at most (`STABLE_DT`); the 0.03 s case is exported at 2.5e-5 s by lifting that bound,
+to measure the coupling error's order.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from cosim.errors import CosimError
 from cosim.execution import initialize, run_loop
 from cosim.master import instantiate, prepare, run_scenario
 from cosim.observer import Recorder
+from cosim import osp
 from cosim.osp import OSP_NAMESPACE, export_osp, read_irregularity_csv
 
 CASE = """
@@ -111,7 +115,9 @@ def runs(tmp_path_factory):
         scenario = tmp / "case.toml"
         scenario.write_text(CASE.format(dt=dt))
         plan = prepare(scenario)
-        structure = export_osp(plan, tmp / "export")
+        with pytest.MonkeyPatch.context() as m:  # 2.5e-5 s: stable over these 0.03 s only
+            m.setattr(osp, "STABLE_DT", max(dt, osp.STABLE_DT))
+            structure = export_osp(plan, tmp / "export")
         lib = run_libcosim(structure.parent, tmp)
         # the contact FMU's output observed at t_n+1 is the force of the kinematics at t_n
         lib_F = np.column_stack([lib[f"contact1.wheel[{i}].F"] for i in range(1, 5)])
@@ -194,7 +200,7 @@ def test_libcosim_agrees_with_cosim_run_to_its_coupling_error(runs):
 
 def test_a_train_of_two_cars_uses_one_contact_fmu_and_four_track_slots_per_car(tmp_path):
     scenario = tmp_path / "two.toml"
-    scenario.write_text(CASE.format(dt=2.5e-5).replace("x_start = 97.0", "cars = 2\nx_start = 110.0")
+    scenario.write_text(CASE.format(dt=1.25e-5).replace("x_start = 97.0", "cars = 2\nx_start = 110.0")
                         .replace("end_time = 0.03", "end_time = 0.005"))
     plan = prepare(scenario)
     structure = export_osp(plan, tmp_path / "export")
@@ -211,7 +217,7 @@ def test_a_train_of_two_cars_uses_one_contact_fmu_and_four_track_slots_per_car(t
 
 def _export_problem(tmp_path, extra: str, **over) -> str:
     scenario = tmp_path / "bad.toml"
-    scenario.write_text(CASE.format(dt=2.5e-5) + extra)
+    scenario.write_text(CASE.format(dt=1.25e-5) + extra)
     with pytest.raises(CosimError) as info:
         export_osp(prepare(scenario, over or None), tmp_path / "export")
     assert not (tmp_path / "export" / "OspSystemStructure.xml").exists()
@@ -236,11 +242,11 @@ def test_export_refuses_a_step_that_is_no_whole_nanosecond(tmp_path):
 
 def test_cli_export(tmp_path, capsys):
     scenario = tmp_path / "case.toml"
-    scenario.write_text(CASE.format(dt=2.5e-5))
+    scenario.write_text(CASE.format(dt=1.25e-5))
     assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "OspSystemStructure.xml").is_file()
     assert "python -m cosim.osp" in capsys.readouterr().out
-    scenario.write_text(CASE.format(dt=2.5e-5) + "[[irregularity.wheel_flat]]\nwheel = 1\nlength = 0.05\n")
+    scenario.write_text(CASE.format(dt=1.25e-5) + "[[irregularity.wheel_flat]]\nwheel = 1\nlength = 0.05\n")
     assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "bad")]) == 2
     assert "wheel defects" in capsys.readouterr().err
 
@@ -248,17 +254,17 @@ def test_cli_export(tmp_path, capsys):
 def test_cli_export_of_an_unstable_step_writes_the_stable_one_and_libcosim_stays_physical(
         tmp_path, capsys):
     """The README's route with the project's usual dt = 1e-4 s (which rings in libcosim to
-    42 678 kN over the default scenario): the export writes dt/4 = 2.5e-5 s and says so, and
-    libcosim's peak force is that of `cosim run` (exact scheme, 1e-4 s) within 3 %: libcosim's
-    first-order coupling error at 2.5e-5 s (3.8 % at worst in the case above, observed 0.12 %
-    on this stretch's peak)."""
+    42 678 kN over the default scenario, and 2.5e-5 s to 626 kN): the export writes dt/8 =
+    1.25e-5 s and says so, and libcosim's peak force is that of `cosim run` (exact scheme,
+    1e-4 s) within 3 %: libcosim's first-order coupling error at 1.25e-5 s (1.8 % at worst in
+    the case above)."""
     scenario = tmp_path / "case.toml"
     scenario.write_text(CASE.format(dt=1e-4))
     assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err
-    assert "libcosim step 2.5e-05 s: simulation.dt = 0.0001 s rings" in err
+    assert "libcosim step 1.25e-05 s: simulation.dt = 0.0001 s rings" in err
     manifest = __import__("json").loads((tmp_path / "out" / "export.json").read_text())
-    assert manifest["dt_ns"] == 25_000 and manifest["n_steps"] == 1200
+    assert manifest["dt_ns"] == 12_500 and manifest["n_steps"] == 2400
     lib = run_libcosim(tmp_path / "out", tmp_path)
     lib_peak = max(lib[f"contact1.wheel[{i}].F"].max() for i in range(1, 5))
     ref = wheel_forces(run_scenario(prepare(scenario), tmp_path / "run", write=False).recorder)
@@ -269,15 +275,15 @@ def test_cli_export_of_an_unstable_step_writes_the_stable_one_and_libcosim_stays
 def test_export_refuses_a_step_above_the_stable_one_naming_it(tmp_path, capsys):
     from cosim.osp import STABLE_DT, stable_step
 
-    assert stable_step(1e-4) == 2.5e-5 and stable_step(6e-5) == 2e-5 and stable_step(1e-5) == 1e-5
-    assert STABLE_DT == 2.5e-5
-    msg = _export_problem(tmp_path, "", simulation={"dt": 5e-5})
-    assert "simulation.dt = 5e-05 s: libcosim's explicit exchange rings above 2.5e-05 s" in msg
-    assert "use simulation.dt = 2.5e-05" in msg
+    assert stable_step(1e-4) == 1.25e-5 and stable_step(3e-5) == 1e-5 and stable_step(1e-5) == 1e-5
+    assert STABLE_DT == 1.25e-5
+    msg = _export_problem(tmp_path, "", simulation={"dt": 2.5e-5})
+    assert "simulation.dt = 2.5e-05 s: libcosim's explicit exchange rings above 1.25e-05 s" in msg
+    assert "use simulation.dt = 1.25e-05" in msg
     scenario = tmp_path / "case.toml"
     scenario.write_text(CASE.format(dt=1e-4))
     assert main(["export", "osp", str(scenario), "-o", str(tmp_path / "o"), "--dt", "5e-5"]) == 2
-    assert "--dt 5e-05: libcosim's explicit exchange rings above 2.5e-05 s" in capsys.readouterr().err
+    assert "--dt 5e-05: libcosim's explicit exchange rings above 1.25e-05 s" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("error", [OSError(30, "Read-only file system"),  # EROFS
@@ -292,7 +298,7 @@ def test_export_into_a_folder_that_cannot_be_written_is_a_clean_error(tmp_path, 
     build_fmu("contact", n_wheels=4)  # cached before the file system turns read-only
     prepare(None)  # (and the FMUs of the default scenario)
     scenario = tmp_path / "case.toml"
-    scenario.write_text(CASE.format(dt=2.5e-5))
+    scenario.write_text(CASE.format(dt=1.25e-5))
 
     def refuse(self, *args, **kwargs):
         raise error

@@ -49,13 +49,14 @@ STRUCTURE_FILE = "OspSystemStructure.xml"
 MANIFEST_FILE = "export.json"
 IRREGULARITY_FILE = "irregularity.csv"
 WHEELS_PER_CAR = 4  # the project's vehicle FMU; the contact FMU is built with as many
-STABLE_DT = 2.5e-5
+STABLE_DT = 1.25e-5
 """Largest step [s] the export accepts. libcosim's exchange is explicit (two steps of force
-delay) and rings with loss of contact above a limit set by the stiff contact and the track,
-measured with `python -m cosim.osp` over 0.1 s of the default case (CRH3 at 350 km/h, German
-low-interference irregularity and a 0.3 mm weld): slab track stable at 4e-5 s, ringing at
-5e-5 s (1086 kN); ballasted track stable at 3.125e-5 s, ringing at 4e-5 s (313 kN). 2.5e-5 s
-keeps a margin of 1.25 on the weaker of the two (docs/fmi-tools.md)."""
+delay) and rings with loss of contact above a limit set by the stiff contact and the track.
+Over 0.1 s of the default case (CRH3 at 350 km/h, German low-interference irregularity and a
+0.3 mm weld), measured with `python -m cosim.osp`: slab track ringing at 5e-5 s (1086 kN),
+ballasted track at 4e-5 s (313 kN). Over the whole default scenario (1.54 s) 2.5e-5 s rings
+too, slowly: the force's spread grows from 0.8 s on to a peak of 626 kN with contact lost
+(issue 23). 1.25e-5 s follows `cosim run` within 0.55 kN over the whole run (docs/fmi-tools.md)."""
 _NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT)
 
 

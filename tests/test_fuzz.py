@@ -394,3 +394,61 @@ def test_plans_of_sections_and_3d_scenarios(structure_dir, raw):
     problems: list[str] = []
     sc = check_scenario(raw, "<fuzz>", structure_dir, problems)
     clean(plan_run, sc, problems)
+
+
+# --- issue 23 review: sweep files ------------------------------------------------------------
+def toml_value(v) -> str:
+    """A TOML literal for a drawn value (None: a bare word, itself invalid TOML: also a case)."""
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float) and not np.isfinite(v):
+        return "nan" if np.isnan(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k, ensure_ascii=False)} = {toml_value(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+sweep_keys = st.sampled_from(["train.speed", "simulation.dt", "simulation.distance",
+                              "irregularity.random[0].seed", "track.parameters.ballast.x",
+                              "limits.sweep_cases", "nonsense", "train..speed", "a[", ""])
+toml_scalars = st.one_of(floats, ints, strings, st.booleans())
+toml_values = st.recursive(toml_scalars, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=3)),
+    max_leaves=8)
+
+
+@st.composite
+def sweep_files(draw):
+    lines = []
+    for key in draw(st.lists(st.sampled_from(["scenario", "mode", "samples", "seed",
+                                              "timeseries"]), max_size=4, unique=True)):
+        value = draw(st.one_of(toml_values, st.sampled_from(
+            ["grid", "zip", "missing.toml", "/dev/zero", ".", 10**7, 0, 3])))
+        lines.append(f"{key} = {toml_value(value)}")
+    for table in draw(st.lists(st.sampled_from(["vary", "set"]), max_size=2, unique=True)):
+        lines.append(f"[{table}]")
+        for key in draw(st.lists(sweep_keys, max_size=3, unique=True)):
+            lines.append(f'"{key}" = {toml_value(draw(toml_values))}')
+    return "\n".join(lines) + "\n"
+
+
+@budget(200)
+@given(sweep_files())
+def test_sweep_files_never_raise_anything_but_clean_errors(tmp_path_factory, text):
+    """load_sweep reads, checks and counts (the bound before anything is planned): a hostile
+    file is a ScenarioError, never another exception, never a hang (no case is planned here)."""
+    from cosim.sweep import load_sweep
+
+    p = tmp_path_factory.mktemp("sweep") / "s.toml"
+    p.write_text(text)
+    sweep = clean(load_sweep, p)
+    if sweep is not None and "limits.sweep_cases" not in text:
+        assert len(sweep.cases) <= 10000  # limits.sweep_cases' default

@@ -423,3 +423,13 @@ def test_a_study_folder_that_fails_to_write_after_the_lock_is_a_clear_error(stud
     assert str(e.value) == (f"study folder {out}: cannot write {out / 'cases'} "
                             "(Read-only file system)")
     assert not (out / folder_lock.FILE).exists()  # the lock was released
+
+
+def test_a_zip_sweep_with_a_value_that_is_no_list_is_a_clean_error(study):
+    """Found by the sweep-file fuzz: the zip-length message took len() of the non-list value."""
+    with pytest.raises(ScenarioError) as e:
+        load_sweep(study('mode = "zip"\n[vary]\n"train.speed" = 80.0\n"simulation.dt" = [1e-4]\n'
+                         '"simulation.distance" = [2.0, 3.0]\n'))
+    assert e.value.problems == [
+        "vary.train.speed = 80.0: must be a non-empty list of values",
+        "vary: mode = zip needs lists of one length, got simulation.dt (1), simulation.distance (2)"]

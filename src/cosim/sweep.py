@@ -139,7 +139,8 @@ def load_sweep(path) -> Sweep:
         lengths = {len(v) for v in vary.values() if isinstance(v, list)}
         if mode == "zip" and len(lengths) > 1:
             problems.append("vary: mode = zip needs lists of one length, got "
-                            + ", ".join(f"{k} ({len(v)})" for k, v in vary.items()))
+                            + ", ".join(f"{k} ({len(v)})" for k, v in vary.items()
+                                        if isinstance(v, list)))  # the others are named above
     timeseries = spec.get("timeseries", False)
     if not isinstance(timeseries, bool):
         problems.append(f"timeseries = {timeseries!r}: must be true or false")

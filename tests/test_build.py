@@ -101,3 +101,14 @@ def test_build_into_a_folder_that_cannot_be_written_is_a_clean_error(tmp_path, m
     assert error.strerror in err and "Traceback" not in err
     with pytest.raises(FMUError, match="choose a writable folder"):
         build_fmu("contact", target, force=True, progress=False)
+
+
+def test_build_into_a_file_is_a_clean_error(tmp_path, capsys):
+    """`cosim build -o afile` raised NotADirectoryError (a traceback)."""
+    target = tmp_path / "afile"
+    target.write_text("mine\n")
+    assert main(["build", "contact", "-o", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert (f"cannot write the contact FMU into {target / 'contact'}: Not a directory: a file is "
+            "in the way") in err and "Traceback" not in err
+    assert target.read_text() == "mine\n"

@@ -158,3 +158,13 @@ def test_a_read_only_folder_is_a_clear_error(tmp_path, monkeypatch):
     with pytest.raises(CosimError, match=f"results directory {tmp_path}: not writable.*"
                                          "Read-only file system.*nothing was run"):
         acquire(tmp_path)
+
+
+def test_a_file_given_as_the_folder_is_a_clear_error(tmp_path):
+    """`-o afile` said 'not writable ... (File exists)' (mkdir's error) of a file in the way."""
+    target = tmp_path / "afile"
+    target.write_text("mine\n")
+    with pytest.raises(CosimError, match=f"results directory {target}: is a file, not a folder; "
+                                         "nothing was run"):
+        acquire(target)
+    assert target.read_text() == "mine\n"

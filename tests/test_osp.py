@@ -286,6 +286,18 @@ def test_export_refuses_a_step_above_the_stable_one_naming_it(tmp_path, capsys):
     assert "--dt 5e-05: libcosim's explicit exchange rings above 1.25e-05 s" in capsys.readouterr().err
 
 
+def test_export_into_a_file_is_a_clean_error(tmp_path, capsys):
+    """`cosim export osp -o afile` raised FileExistsError (a traceback)."""
+    target = tmp_path / "afile"
+    target.write_text("mine\n")
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(CASE.format(dt=1.25e-5))
+    assert main(["export", "osp", str(scenario), "-o", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert f"export folder {target}: not writable (File exists: a file is in the way)" in err
+    assert "Traceback" not in err and target.read_text() == "mine\n"
+
+
 @pytest.mark.parametrize("error", [OSError(30, "Read-only file system"),  # EROFS
                                    PermissionError(13, "Permission denied")])
 def test_export_into_a_folder_that_cannot_be_written_is_a_clean_error(tmp_path, monkeypatch,

@@ -98,7 +98,8 @@ def _postprocess_digest() -> str:
     return hashlib.sha256((Path(__file__).parent / "modeldescription.py").read_bytes()).hexdigest()
 
 
-_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT)
+_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT,
+                 errno.EEXIST, errno.ENOTDIR)  # the last two: a file where a folder should be
 
 _BUILD_SNIPPET = """
 import json, sys
@@ -135,7 +136,8 @@ def build_fmu(name: str, out_dir: Path | None = None, *, force: bool = False, pr
     except OSError as e:
         if e.errno not in _NOT_WRITABLE:
             raise
-        raise FMUError(f"cannot write the {name} FMU into {target_dir}: {e.strerror or e} "
+        clash = ": a file is in the way" if e.errno in (errno.EEXIST, errno.ENOTDIR) else ""
+        raise FMUError(f"cannot write the {name} FMU into {target_dir}: {e.strerror or e}{clash} "
                        f"(choose a writable folder: `cosim build -o DIR`, or set COSIM_CACHE)") from None
     if progress:
         print(f"cosim: built the {name} FMU in {time.perf_counter() - t0:.0f} s", file=sys.stderr,

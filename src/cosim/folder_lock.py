@@ -101,6 +101,9 @@ def acquire(folder, what: str = "cosim run", note=None, kind: str = "results dir
     token = secrets.token_hex(8)
     owner = {"pid": os.getpid(), "host": socket.gethostname(), "pid_start": _pid_start(os.getpid()),
              "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "what": what, "token": token}
+    if folder.exists() and not folder.is_dir():
+        raise CosimError(f"{kind} {folder}: is a file, not a folder; nothing was run (choose "
+                         "another -o)")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for _ in range(3):  # a reclaimed stale lock may be retaken by a third process meanwhile

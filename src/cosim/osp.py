@@ -57,7 +57,8 @@ Over 0.1 s of the default case (CRH3 at 350 km/h, German low-interference irregu
 ballasted track at 4e-5 s (313 kN). Over the whole default scenario (1.54 s) 2.5e-5 s rings
 too, slowly: the force's spread grows from 0.8 s on to a peak of 626 kN with contact lost
 (issue 23). 1.25e-5 s follows `cosim run` within 0.55 kN over the whole run (docs/fmi-tools.md)."""
-_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT)
+_NOT_WRITABLE = (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT,
+                 errno.EEXIST, errno.ENOTDIR)  # the last two: a file where a folder should be
 
 
 def stable_step(dt: float) -> float:
@@ -105,8 +106,9 @@ def export_osp(plan, out_dir, *, dx: float = 1e-3) -> Path:
     except OSError as e:
         if e.errno not in _NOT_WRITABLE:
             raise
-        raise CosimError(f"export folder {out}: not writable ({e.strerror or e}); choose another "
-                         "with -o") from None
+        clash = ": a file is in the way" if e.errno in (errno.EEXIST, errno.ENOTDIR) else ""
+        raise CosimError(f"export folder {out}: not writable ({e.strerror or e}{clash}); choose "
+                         "another with -o") from None
     return path
 
 

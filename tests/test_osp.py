@@ -24,13 +24,13 @@ import libcosimpy  # noqa: F401  the interop issue requires it: a missing instal
 import numpy as np
 import pytest
 
+from cosim import osp
 from cosim.cli import main
 from cosim.coupling import CouplingScheme, Interaction
 from cosim.errors import CosimError
 from cosim.execution import initialize, run_loop
 from cosim.master import instantiate, prepare, run_scenario
 from cosim.observer import Recorder
-from cosim import osp
 from cosim.osp import OSP_NAMESPACE, export_osp, read_irregularity_csv
 
 CASE = """

@@ -11,17 +11,18 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 import pickle
 import re
 import shutil
 
 import numpy as np
 import pytest
+from test_checkpoint import meta, rewrite
 
 from cosim import checkpoint
 from cosim.checkpoint import FILE, OLD_FILE
 from cosim.cli import main
-from test_checkpoint import meta, rewrite
 
 SCENARIO = """
 [simulation]
@@ -109,8 +110,25 @@ def test_a_pickle_as_the_whole_checkpoint_does_not_run(case, tmp_path, capsys):
     scenario, folder, ckpt = case
     marker = tmp_path / "ran"
     ckpt.write_bytes(payload(marker))
-    assert "not a readable checkpoint" in _resume(scenario, folder, capsys)
+    err = _resume(scenario, folder, capsys)
+    assert "not a readable checkpoint (ValueError: not an .npz archive" in err
+    assert "allow_pickle" not in err  # numpy's hint to load it unsafely is not passed on
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("kind", ["a directory", "a FIFO (named pipe)", "a character device"])
+def test_a_checkpoint_that_is_no_regular_file_is_named_not_missing(case, capsys, kind):
+    """A folder, FIFO or /dev/zero as checkpoint.npz said 'no checkpoint in DIR'."""
+    scenario, folder, ckpt = case
+    ckpt.unlink()
+    if kind == "a directory":
+        ckpt.mkdir()
+    elif kind.startswith("a FIFO"):
+        os.mkfifo(ckpt)
+    else:
+        ckpt.symlink_to("/dev/zero")
+    assert f"--resume: {ckpt} is not a regular file ({kind}): not a checkpoint" in _resume(
+        scenario, folder, capsys)
 
 
 def test_a_pickled_object_member_in_a_valid_checkpoint_does_not_run(case, tmp_path, capsys):
@@ -210,6 +228,7 @@ def test_an_fmu_refuses_a_well_formed_state_with_a_wrong_field(role, edit, messa
     """Bytes in the right format whose content is wrong are refused field by field (the
     integrator's arrays reach a compiled kernel through raw pointers: sizes matter)."""
     import tti_state
+
     from cosim.build import build_fmu
     from cosim.errors import FMUError
     from cosim.master import _open

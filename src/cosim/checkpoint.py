@@ -177,6 +177,11 @@ def load(out_dir, plan) -> dict:
         raise CosimError("--resume: checkpoints of 3D runs are not supported yet (docs/3d.md)")
     path = Path(out_dir) / FILE
     old = Path(out_dir) / OLD_FILE
+    if path.exists() and not path.is_file():  # a folder, FIFO or device is not "no checkpoint"
+        from .files import _kind
+
+        raise CosimError(f"--resume: {path} is not a regular file ({_kind(path.stat().st_mode)}): "
+                         "not a checkpoint")
     if not path.is_file():
         if old.exists():
             raise CosimError(f"--resume: {old} is a checkpoint of the old, unsafe format (a "
@@ -201,6 +206,10 @@ def load(out_dir, plan) -> dict:
 def _read(path: Path) -> dict:
     """Every member of the .npz as an array (no pickle); CosimError if it is not one."""
     try:
+        with open(path, "rb") as f:  # else numpy takes any other bytes for a pickle, and says so
+            if f.read(4) != b"PK\x03\x04":
+                raise ValueError("not an .npz archive (a zip of .npy arrays, as this tool "
+                                 "writes); it is not opened")
         with np.load(path, allow_pickle=False) as npz:
             names = set(npz.files)
             if "meta" not in names or "sha256" not in names:

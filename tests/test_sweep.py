@@ -364,6 +364,42 @@ def test_a_listener_that_is_not_dask_is_a_clear_error_within_the_timeout(reply, 
     assert f"no Dask scheduler at {address} ({why}" in str(e.value)
 
 
+def test_a_listener_that_trickles_bytes_is_given_up_after_the_timeout():
+    """Each byte within the per-recv timeout, never a whole frame: the probe read on for
+    60000 x 0.2 s; the timeout now covers the whole handshake."""
+    server = socket.create_server(("127.0.0.1", 0))
+    server.settimeout(5)
+    done = threading.Event()
+
+    def serve():
+        try:
+            conn, _ = server.accept()
+        except OSError:
+            return
+        with conn:
+            try:
+                conn.sendall((60000).to_bytes(8, "little"))
+                while not done.wait(0.2):
+                    conn.sendall(b"x")
+            except OSError:
+                pass
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(CosimError) as e:
+            connect(scheduler=address, timeout="1s")
+        assert time.perf_counter() - t0 < 3.0  # the 1 s timeout plus slack for a loaded machine
+    finally:
+        done.set()
+        server.close()
+        t.join(5)
+    assert f"no Dask scheduler at {address} (a listener sent" in str(e.value)
+    assert "but no complete Dask handshake within 1 s" in str(e.value)
+
+
 def test_the_example_sweep_is_evaluated_over_18_m():
     # examples/sweep.toml: x_start = 95 m, 0.4 s at 69.4-97.2 m/s; the shared window starts after
     # the fastest case's 0.1 s transient and ends where the slowest case ends (closed form;

@@ -32,6 +32,7 @@ import math
 import os
 import socket
 import sys
+import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -449,10 +450,14 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
     Raises CosimError "no Dask scheduler at ADDRESS (...)"."""
     host, port = check_address(scheduler)
     data = b""
+    deadline = time.monotonic() + timeout  # for the whole handshake: a trickle must not hang
     try:
         with socket.create_connection((host, port), timeout=timeout) as s:
-            s.settimeout(timeout)
             while len(data) < 8 or len(data) < 8 + int.from_bytes(data[:8], "little"):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                s.settimeout(left)
                 chunk = s.recv(4096)
                 if not chunk:
                     break
@@ -463,6 +468,8 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
         if not data:
             raise CosimError(f"no Dask scheduler at {scheduler} (a listener accepted but sent no "
                              f"Dask handshake within {timeout:g} s)") from None
+        raise CosimError(f"no Dask scheduler at {scheduler} (a listener sent {len(data)} bytes "
+                         f"but no complete Dask handshake within {timeout:g} s)") from None
     except OSError as e:
         raise CosimError(f"no Dask scheduler at {scheduler} (cannot connect: "
                          f"{e.strerror or e})") from None

@@ -168,3 +168,33 @@ def test_a_file_given_as_the_folder_is_a_clear_error(tmp_path):
                                          "nothing was run"):
         acquire(target)
     assert target.read_text() == "mine\n"
+
+
+@pytest.mark.parametrize("kind", ["a FIFO (named pipe)", "a directory", "a symbolic link"])
+def test_a_lock_that_is_no_regular_file_is_refused_without_blocking(tmp_path, kind):
+    """A FIFO planted as .cosim.lock hung the run reading it (for ever); a folder was 'being
+    written, try again'. Neither is reclaimed: this tool writes a regular file only."""
+    lock = tmp_path / FILE
+    if kind.startswith("a FIFO"):
+        os.mkfifo(lock)
+    elif kind == "a directory":
+        lock.mkdir()
+    else:
+        (tmp_path / "elsewhere").write_text("{}\n")
+        lock.symlink_to(tmp_path / "elsewhere")
+    result = {}
+
+    def take():
+        try:
+            acquire(tmp_path)
+        except CosimError as e:
+            result["error"] = str(e)
+
+    t = threading.Thread(target=take, daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive(), "acquire blocked on the lock file"
+    assert result["error"] == (f"results directory {tmp_path}: its lock {lock} is not a regular "
+                               f"file ({kind}): not a lock this tool wrote; remove it if no run "
+                               "is using the folder")
+    assert os.path.lexists(lock)  # left for the user to look at

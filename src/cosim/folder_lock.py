@@ -21,6 +21,7 @@ import json
 import os
 import secrets
 import signal
+import stat
 import socket
 import sys
 import threading
@@ -68,11 +69,23 @@ def _alive(pid: int, started: str | None) -> bool:
     return started is None or now is None or now == started  # a reused pid is another process
 
 
+MAX_LOCK_BYTES = 1 << 16  # a lock is a few hundred bytes of JSON
+
+
 def _read(path: Path) -> dict | None:
+    """The lock's JSON, or None; never blocks (a FIFO planted as the lock hung the reader)."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        data = json.loads(os.read(fd, MAX_LOCK_BYTES).decode("utf-8"))
     except (OSError, ValueError):
         return None
+    finally:
+        os.close(fd)
     return data if isinstance(data, dict) else None
 
 
@@ -125,6 +138,16 @@ def acquire(folder, what: str = "cosim run", note=None, kind: str = "results dir
 
 def _reclaim_or_refuse(folder: Path, path: Path, note, kind: str) -> None:
     """The lock exists: remove it if stale (with a note), else raise FolderBusy."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return  # released meanwhile: try again
+    if not stat.S_ISREG(mode):  # this tool writes a regular file only: not reclaimed blindly
+        from .files import _kind
+
+        kind_of = "a symbolic link" if stat.S_ISLNK(mode) else _kind(mode)
+        raise CosimError(f"{kind} {folder}: its lock {path} is not a regular file ({kind_of}): "
+                         "not a lock this tool wrote; remove it if no run is using the folder")
     owner = _read(path)
     here = socket.gethostname()
     if owner is None:

@@ -21,8 +21,8 @@ import json
 import os
 import secrets
 import signal
-import stat
 import socket
+import stat
 import sys
 import threading
 import time

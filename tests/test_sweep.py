@@ -192,6 +192,29 @@ def test_a_planted_case_json_is_not_trusted(study, tmp_path):
         "it ran without its time series (timeseries = true now)"
 
 
+def test_a_fifo_planted_in_a_case_folder_does_not_hang_the_rerun(tmp_path):
+    """A FIFO as case.json (or summary.json) blocked the rerun's read for ever: now the case is
+    not done, and runs again."""
+    case = tmp_path / "c000"
+    case.mkdir()
+    os.mkfifo(case / "case.json")
+    result = {}
+    t = threading.Thread(target=lambda: result.update(
+        why=stale_reason(case, None, "h" * 64)), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive() and result["why"] == "its case.json is unreadable"
+    (case / "case.json").unlink()
+    (case / "case.json").write_text(json.dumps({"status": "done", "scenario_hash": "h" * 64}))
+    os.mkfifo(case / "summary.json")
+    t = threading.Thread(target=lambda: result.update(
+        why=stale_reason(case, None, "h" * 64)), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive()
+    assert result["why"] == "its summary.json is unreadable or lacks the resolved scenario"
+
+
 def test_the_cases_share_one_evaluation_window_by_default(study, tmp_path):
     # speeds 60 and 80 m/s from x_start = 40 m, 8.5 m each: the static start's transient lasts
     # 0.1 s (cosim.indices.START_SETTLING_TIME), 8 m at 80 m/s, so every case is evaluated from

@@ -389,6 +389,19 @@ def _fmu_payload() -> dict:
 
 
 # --- the study -----------------------------------------------------------------------------
+def _read_json(path: Path):
+    """A JSON file of the study folder through the bounded regular-file reader (a FIFO planted
+    as case.json hung the rerun): FileNotFoundError if it is missing, ValueError if it is bad."""
+    from .files import read_input
+
+    if not os.path.lexists(path):
+        raise FileNotFoundError(path)
+    try:
+        return json.loads(read_input(path, path.name))
+    except CosimError as e:  # not a regular file, too big, unreadable
+        raise ValueError(str(e)) from None
+
+
 def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = False) -> str | None:
     """Why the case must run (again), or None if its stored results are of this very scenario.
 
@@ -397,7 +410,7 @@ def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = F
     same hash; a case.json written by hand or by an older version is not trusted.
     """
     try:
-        record = json.loads((case_dir / "case.json").read_text(encoding="utf-8"))
+        record = _read_json(case_dir / "case.json")
     except FileNotFoundError:
         return "not run yet"
     except (OSError, ValueError):
@@ -412,7 +425,7 @@ def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = F
     if stored != expected:
         return "the scenario changed since it ran (base scenario, [set], its values or the FMUs)"
     try:
-        summary = json.loads((case_dir / "summary.json").read_text(encoding="utf-8"))
+        summary = _read_json(case_dir / "summary.json")
         actual = scenario_hash(summary["resolved_scenario"], summary["fmus"])
     except FileNotFoundError:
         return "its summary.json is missing"
@@ -660,7 +673,7 @@ def flatten(summary: dict, prefix: str = "") -> dict:
 
 def _row(sweep: Sweep, case: Case, case_dir: Path, run: str = "") -> dict:
     try:
-        record = json.loads((case_dir / "case.json").read_text())
+        record = _read_json(case_dir / "case.json")
     except (OSError, ValueError):
         record = {"status": "not run", "error": None}
     row = {"case": case.id, **case.values}
@@ -670,7 +683,7 @@ def _row(sweep: Sweep, case: Case, case_dir: Path, run: str = "") -> dict:
     row["error"] = record.get("error") or ""
     row["run"] = run  # "reused" or "ran: why" (not run yet, the scenario changed, ...)
     try:
-        row.update(flatten(json.loads((case_dir / "summary.json").read_text())))
+        row.update(flatten(_read_json(case_dir / "summary.json")))
     except (OSError, ValueError):
         pass
     return row

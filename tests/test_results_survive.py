@@ -49,6 +49,28 @@ def test_a_folder_under_a_file_is_refused_before_the_run(scenario, tmp_path, cap
     assert "steps" not in out and "Traceback" not in err  # nothing was computed
 
 
+@pytest.mark.parametrize("name", [".summary-reserve", ".cosim-write-test"])
+def test_a_fifo_left_under_a_working_file_name_does_not_block_the_run(tmp_path, name):
+    """The reserve and the write probe were opened for writing as found: a FIFO there blocked
+    the run for ever. They are removed first (a folder there is named in the error)."""
+    import threading
+
+    from cosim.errors import CosimError
+    from cosim.results import prepare_directory
+
+    os.mkfifo(tmp_path / name)
+    t = threading.Thread(target=prepare_directory, args=(tmp_path, "<test>"), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive()
+    # the reserve is now a regular file of the run; the probe is removed after its write
+    assert (tmp_path / name).is_file() == (name == ".summary-reserve")
+    (tmp_path / name).unlink(missing_ok=True)
+    (tmp_path / name).mkdir()
+    with pytest.raises(CosimError, match=f"not writable \\({tmp_path / name}: Is a directory\\)"):
+        prepare_directory(tmp_path, "<test>")
+
+
 def test_stale_files_of_an_earlier_run_are_removed(scenario, tmp_path):
     out = tmp_path / "out"
     (out / "plots").mkdir(parents=True)

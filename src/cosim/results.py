@@ -76,6 +76,7 @@ def prepare_directory(out: Path, scenario: str = "") -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".cosim-write-test"
+        probe.unlink(missing_ok=True)  # a FIFO left under this name would block the write
         probe.write_bytes(b"x")
         probe.unlink()
         from .snapshots import FILES as SNAPSHOTS
@@ -88,6 +89,7 @@ def prepare_directory(out: Path, scenario: str = "") -> None:
             old.unlink(missing_ok=True)
         for tmp in out.glob(".*.tmp"):
             tmp.unlink(missing_ok=True)
+        (out / RESERVE).unlink(missing_ok=True)  # (a FIFO planted there hung the run)
         with open(out / RESERVE, "wb") as f:  # freed just before the final summary is written
             f.write(bytes(RESERVE_BYTES))
             os.fsync(f.fileno())
@@ -97,7 +99,8 @@ def prepare_directory(out: Path, scenario: str = "") -> None:
                       "it ended without writing its results: see timeseries.csv.partial)",
              "scenario": scenario}, indent=2) + "\n"))
     except OSError as e:
-        raise CosimError(f"results directory {out}: not writable ({e.strerror or e}); "
+        where = f"{e.filename}: " if e.filename else ""
+        raise CosimError(f"results directory {out}: not writable ({where}{e.strerror or e}); "
                          "nothing was run") from None
 
 

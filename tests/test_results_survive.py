@@ -71,6 +71,19 @@ def test_a_fifo_left_under_a_working_file_name_does_not_block_the_run(tmp_path, 
         prepare_directory(tmp_path, "<test>")
 
 
+def test_an_atomic_write_does_not_block_on_a_fifo_under_its_temporary_name(tmp_path):
+    import threading
+
+    from cosim.results import atomic
+
+    os.mkfifo(tmp_path / ".summary.json.tmp")  # e.g. in a sweep's case folder
+    t = threading.Thread(target=atomic, args=(tmp_path / "summary.json",
+                                              lambda tmp: tmp.write_text("{}\n")), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive() and (tmp_path / "summary.json").read_text() == "{}\n"
+
+
 def test_stale_files_of_an_earlier_run_are_removed(scenario, tmp_path):
     out = tmp_path / "out"
     (out / "plots").mkdir(parents=True)

@@ -59,6 +59,7 @@ def atomic(path: Path, write) -> Path:
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
+        tmp.unlink(missing_ok=True)  # whatever is there (a FIFO would block the write)
         write(tmp)
         os.replace(tmp, path)
     except BaseException:

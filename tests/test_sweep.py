@@ -192,6 +192,29 @@ def test_a_planted_case_json_is_not_trusted(study, tmp_path):
         "it ran without its time series (timeseries = true now)"
 
 
+def test_a_fifo_planted_in_a_case_folder_does_not_hang_the_rerun(tmp_path):
+    """A FIFO as case.json (or summary.json) blocked the rerun's read for ever: now the case is
+    not done, and runs again."""
+    case = tmp_path / "c000"
+    case.mkdir()
+    os.mkfifo(case / "case.json")
+    result = {}
+    t = threading.Thread(target=lambda: result.update(
+        why=stale_reason(case, None, "h" * 64)), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive() and result["why"] == "its case.json is unreadable"
+    (case / "case.json").unlink()
+    (case / "case.json").write_text(json.dumps({"status": "done", "scenario_hash": "h" * 64}))
+    os.mkfifo(case / "summary.json")
+    t = threading.Thread(target=lambda: result.update(
+        why=stale_reason(case, None, "h" * 64)), daemon=True)
+    t.start()
+    t.join(10)
+    assert not t.is_alive()
+    assert result["why"] == "its summary.json is unreadable or lacks the resolved scenario"
+
+
 def test_the_cases_share_one_evaluation_window_by_default(study, tmp_path):
     # speeds 60 and 80 m/s from x_start = 40 m, 8.5 m each: the static start's transient lasts
     # 0.1 s (cosim.indices.START_SETTLING_TIME), 8 m at 80 m/s, so every case is evaluated from
@@ -303,6 +326,16 @@ def test_no_workers_is_a_clear_error(study, tmp_path, capsys, workers):
     assert not (tmp_path / "out").exists()
 
 
+def test_more_workers_than_four_per_core_is_a_clear_error(study, tmp_path, capsys, monkeypatch):
+    # 100000 made LocalCluster start processes until it hung, then a traceback at exit
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert main(["sweep", str(study("")), "-o", str(tmp_path / "out"), "--workers", "9"]) == 2
+    err = capsys.readouterr().err
+    assert "--workers 9: at most 8 worker processes (4 x the 2 cores" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("address", ["ucx://127.0.0.1:8786", "tls://127.0.0.1:8786",
                                      "ws://127.0.0.1:8786"])
 def test_other_protocols_are_a_clear_error(address):
@@ -352,6 +385,42 @@ def test_a_listener_that_is_not_dask_is_a_clear_error_within_the_timeout(reply, 
     finally:
         stop()
     assert f"no Dask scheduler at {address} ({why}" in str(e.value)
+
+
+def test_a_listener_that_trickles_bytes_is_given_up_after_the_timeout():
+    """Each byte within the per-recv timeout, never a whole frame: the probe read on for
+    60000 x 0.2 s; the timeout now covers the whole handshake."""
+    server = socket.create_server(("127.0.0.1", 0))
+    server.settimeout(5)
+    done = threading.Event()
+
+    def serve():
+        try:
+            conn, _ = server.accept()
+        except OSError:
+            return
+        with conn:
+            try:
+                conn.sendall((60000).to_bytes(8, "little"))
+                while not done.wait(0.2):
+                    conn.sendall(b"x")
+            except OSError:
+                pass
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(CosimError) as e:
+            connect(scheduler=address, timeout="1s")
+        assert time.perf_counter() - t0 < 3.0  # the 1 s timeout plus slack for a loaded machine
+    finally:
+        done.set()
+        server.close()
+        t.join(5)
+    assert f"no Dask scheduler at {address} (a listener sent" in str(e.value)
+    assert "but no complete Dask handshake within 1 s" in str(e.value)
 
 
 def test_the_example_sweep_is_evaluated_over_18_m():
@@ -413,3 +482,13 @@ def test_a_study_folder_that_fails_to_write_after_the_lock_is_a_clear_error(stud
     assert str(e.value) == (f"study folder {out}: cannot write {out / 'cases'} "
                             "(Read-only file system)")
     assert not (out / folder_lock.FILE).exists()  # the lock was released
+
+
+def test_a_zip_sweep_with_a_value_that_is_no_list_is_a_clean_error(study):
+    """Found by the sweep-file fuzz: the zip-length message took len() of the non-list value."""
+    with pytest.raises(ScenarioError) as e:
+        load_sweep(study('mode = "zip"\n[vary]\n"train.speed" = 80.0\n"simulation.dt" = [1e-4]\n'
+                         '"simulation.distance" = [2.0, 3.0]\n'))
+    assert e.value.problems == [
+        "vary.train.speed = 80.0: must be a non-empty list of values",
+        "vary: mode = zip needs lists of one length, got simulation.dt (1), simulation.distance (2)"]

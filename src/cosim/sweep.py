@@ -32,6 +32,7 @@ import math
 import os
 import socket
 import sys
+import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,7 +140,8 @@ def load_sweep(path) -> Sweep:
         lengths = {len(v) for v in vary.values() if isinstance(v, list)}
         if mode == "zip" and len(lengths) > 1:
             problems.append("vary: mode = zip needs lists of one length, got "
-                            + ", ".join(f"{k} ({len(v)})" for k, v in vary.items()))
+                            + ", ".join(f"{k} ({len(v)})" for k, v in vary.items()
+                                        if isinstance(v, list)))  # the others are named above
     timeseries = spec.get("timeseries", False)
     if not isinstance(timeseries, bool):
         problems.append(f"timeseries = {timeseries!r}: must be true or false")
@@ -387,6 +389,19 @@ def _fmu_payload() -> dict:
 
 
 # --- the study -----------------------------------------------------------------------------
+def _read_json(path: Path):
+    """A JSON file of the study folder through the bounded regular-file reader (a FIFO planted
+    as case.json hung the rerun): FileNotFoundError if it is missing, ValueError if it is bad."""
+    from .files import read_input
+
+    if not os.path.lexists(path):
+        raise FileNotFoundError(path)
+    try:
+        return json.loads(read_input(path, path.name))
+    except CosimError as e:  # not a regular file, too big, unreadable
+        raise ValueError(str(e)) from None
+
+
 def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = False) -> str | None:
     """Why the case must run (again), or None if its stored results are of this very scenario.
 
@@ -395,7 +410,7 @@ def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = F
     same hash; a case.json written by hand or by an older version is not trusted.
     """
     try:
-        record = json.loads((case_dir / "case.json").read_text(encoding="utf-8"))
+        record = _read_json(case_dir / "case.json")
     except FileNotFoundError:
         return "not run yet"
     except (OSError, ValueError):
@@ -410,7 +425,7 @@ def stale_reason(case_dir: Path, case: Case, expected: str, timeseries: bool = F
     if stored != expected:
         return "the scenario changed since it ran (base scenario, [set], its values or the FMUs)"
     try:
-        summary = json.loads((case_dir / "summary.json").read_text(encoding="utf-8"))
+        summary = _read_json(case_dir / "summary.json")
         actual = scenario_hash(summary["resolved_scenario"], summary["fmus"])
     except FileNotFoundError:
         return "its summary.json is missing"
@@ -448,10 +463,14 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
     Raises CosimError "no Dask scheduler at ADDRESS (...)"."""
     host, port = check_address(scheduler)
     data = b""
+    deadline = time.monotonic() + timeout  # for the whole handshake: a trickle must not hang
     try:
         with socket.create_connection((host, port), timeout=timeout) as s:
-            s.settimeout(timeout)
             while len(data) < 8 or len(data) < 8 + int.from_bytes(data[:8], "little"):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                s.settimeout(left)
                 chunk = s.recv(4096)
                 if not chunk:
                     break
@@ -462,6 +481,8 @@ def probe_scheduler(scheduler: str, timeout: float) -> None:
         if not data:
             raise CosimError(f"no Dask scheduler at {scheduler} (a listener accepted but sent no "
                              f"Dask handshake within {timeout:g} s)") from None
+        raise CosimError(f"no Dask scheduler at {scheduler} (a listener sent {len(data)} bytes "
+                         f"but no complete Dask handshake within {timeout:g} s)") from None
     except OSError as e:
         raise CosimError(f"no Dask scheduler at {scheduler} (cannot connect: "
                          f"{e.strerror or e})") from None
@@ -479,11 +500,20 @@ def _timeout_s(timeout) -> float:
     return float(parse_timedelta(timeout, default="s"))
 
 
+WORKERS_PER_CORE = 4  # a case is one CPU-bound process: more workers than this only wait
+
+
 def check_workers(workers: int | None) -> None:
+    """--workers: an integer in 1..4 x the cores (100000 processes hung the machine's start)."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise CosimError(f"--workers {workers}: the number of worker processes must be an "
                          "integer >= 1 (omitted: one per core)")
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > WORKERS_PER_CORE * cores:
+        raise CosimError(f"--workers {workers}: at most {WORKERS_PER_CORE * cores} worker "
+                         f"processes ({WORKERS_PER_CORE} x the {cores} cores: each case is one "
+                         "CPU-bound process, more would only wait; omitted: one per core)")
 
 
 def connect(workers: int | None = None, scheduler: str | None = None, timeout: str = "10s"):
@@ -643,7 +673,7 @@ def flatten(summary: dict, prefix: str = "") -> dict:
 
 def _row(sweep: Sweep, case: Case, case_dir: Path, run: str = "") -> dict:
     try:
-        record = json.loads((case_dir / "case.json").read_text())
+        record = _read_json(case_dir / "case.json")
     except (OSError, ValueError):
         record = {"status": "not run", "error": None}
     row = {"case": case.id, **case.values}
@@ -653,7 +683,7 @@ def _row(sweep: Sweep, case: Case, case_dir: Path, run: str = "") -> dict:
     row["error"] = record.get("error") or ""
     row["run"] = run  # "reused" or "ran: why" (not run yet, the scenario changed, ...)
     try:
-        row.update(flatten(json.loads((case_dir / "summary.json").read_text())))
+        row.update(flatten(_read_json(case_dir / "summary.json")))
     except (OSError, ValueError):
         pass
     return row

@@ -94,7 +94,12 @@ def test_bad_output_keys_are_named():
     assert "output.quantile = 1.5: must be in [0.5, 0.9999]" in text
     _, problems = check_tables({"simulation": {"dt": 1e-4}, "output": {"bands": [[10.0, 8000.0]]}})
     assert problems == ["output.bands[0] = [10.0, 8000.0]: must lie within [0, Nyquist frequency "
-                        "1/(2 dt) = 5000 Hz]"]
+                        "of the record 1/(2 dt record_every) = 5000 Hz]"]
+    # the bands are evaluated on the recorded samples: every 4th step halves the limit twice
+    _, problems = check_tables({"simulation": {"dt": 1e-4, "record_every": 4},
+                                "output": {"bands": [[10.0, 2000.0]]}})
+    assert problems == ["output.bands[0] = [10.0, 2000.0]: must lie within [0, Nyquist frequency "
+                        "of the record 1/(2 dt record_every) = 1250 Hz]"]
 
 
 def test_line_loads_have_a_per_metre_reference():

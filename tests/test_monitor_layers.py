@@ -314,10 +314,16 @@ def test_continuum_layers_are_top_surfaces_and_their_tractions():
 
 
 # ----------------------------------------------------------------------------- plain form
-def test_plain_form_is_bit_identical_to_before():
+def test_plain_form_is_unchanged_from_before():
     """The twelve quantities of the plain-number form, on the cases of tests/data/
     monitor_plain.npz (written by the code before the monitor layers, commit 8830b1e): the same
-    bits (the layer rows are new rows of the probe matrix; the old rows are untouched)."""
+    numbers (the layer rows are new rows of the probe matrix; the old rows are untouched). The
+    same bits where OpenBLAS runs the kernel the file was written with (OPENBLAS_CORETYPE=Haswell);
+    another kernel sums in another order: 1e-13 of the scale on the slab, 1.6e-10 on the bridge's
+    displacements under gravity (its preload cancels) and 5e-8 on its accelerations (Newmark's
+    4/dt² amplifies the displacements' round-off: 3e-7 m/s² on the girder's 0.04 m/s²), with
+    OPENBLAS_CORETYPE=Sandybridge. The bound, 1e-6 of each quantity's scale (accelerations: plus
+    1e-5 m/s²), is far below any change of the model and above that."""
     ref = np.load(DATA / "monitor_plain.npz")
     cases = {
         "slab": (fe.preset("slab", length=40.0), [12.3, 14.0, 15.1], None),
@@ -342,7 +348,12 @@ def test_plain_form_is_bit_identical_to_before():
             m.step(x0 + V * dt * n, F * (1 + 0.2 * np.sin(n / 7.0)), dt)
         mon = m.monitor(np.array(xm), None if depth is None else np.array(depth))
         for q in old:
-            np.testing.assert_array_equal(mon[q], ref[f"{name}.{q}"], err_msg=f"{name} {q}")
+            want = ref[f"{name}.{q}"]
+            scale = float(np.max(np.abs(want))) if want.size else 0.0
+            # accelerations: Newmark's 4/dt² (4e8 1/s²) times the displacements' round-off
+            floor = 1e-5 if q.endswith(".a") else 1e-300  # m/s²
+            np.testing.assert_allclose(mon[q], want, rtol=0, atol=1e-6 * scale + floor,
+                                       err_msg=f"{name} {q}")
 
 
 # ----------------------------------------------------------------------------- the scenario

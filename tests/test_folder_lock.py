@@ -19,15 +19,7 @@ from cosim import folder_lock
 from cosim.cli import main
 from cosim.errors import CosimError
 from cosim.folder_lock import FILE, FolderBusy, acquire, locked, release
-
-SHORT = """
-[simulation]
-end_time = 0.01
-[train]
-x_start = 97.0
-[output]
-plots = false
-"""
+from test_results_survive import SHORT  # 0.01 s, no plots
 # long enough (3 s simulated, some 10 s of wall time) to be running while a second run plans
 LONG = SHORT.replace("end_time = 0.01", "end_time = 3.0").replace("x_start = 97.0",
                                                                    "x_start = 40.0\nspeed = 20.0")

@@ -187,6 +187,7 @@ def test_linear_hertz_in_3d_is_refused_naming_the_key():
     assert len(notes) == 1 and len(problems) == 1
 
 
+@pytest.mark.slow
 def test_a_3d_name_in_a_2d_run_names_the_3d_model():
     """Through the 2D plan (the built-in 2D vehicle FMU): the message names the 3D car."""
     from cosim.master import prepare

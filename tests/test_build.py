@@ -35,6 +35,7 @@ def test_key_changes_with_sources_and_options(tmp_path, monkeypatch):
     assert FMUSource.of("track").digest({}) != src.digest({})
 
 
+@pytest.mark.slow
 def test_cli_build_into_directory(tmp_path, capsys):
     assert main(["build", "vehicle", "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -47,6 +48,7 @@ def test_cli_build_into_directory(tmp_path, capsys):
     assert validate_fmu(str(fmu)) == []
 
 
+@pytest.mark.slow
 def test_two_slot_counts_in_one_process(track_fmu):
     """Build options live in the FMU's resources: a 40-slot build loaded after the default
     32-slot one (same facade module name, imported once) still has 40 working slots."""

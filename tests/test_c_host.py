@@ -84,6 +84,7 @@ def test_host_that_starts_python_itself(host, fixture_track):
     assert [z for _, z, _ in _steps(proc.stdout)] == [1e5 / 1e8] * 3  # z = F/k, as above
 
 
+@pytest.mark.slow
 def test_host_steps_and_frees_the_track_fmu(host, request, tmp_path):
     if not (ROOT / "fmus" / "track" / "tti_track_fmu.py").is_file():
         pytest.skip("fmus/track/tti_track_fmu.py does not exist yet")  # only reason to skip

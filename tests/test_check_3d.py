@@ -12,6 +12,7 @@ from cosim.interface import TRACK, TRACK_3D, VEHICLE_3D, Var, bindings
 
 sys.path.insert(0, str(Path(__file__).parent / "fixtures"))
 from interop_helpers import edit_model_description, variable  # noqa: E402
+import pytest
 
 
 def test_patterns_expand_over_slots_and_sides():
@@ -82,6 +83,7 @@ def test_track3d_without_the_optional_coupling_is_fine(tmp_path):
     assert check_model_description(md, "track3d") == []
 
 
+@pytest.mark.slow
 def test_broken_vehicle3d_flags_each_item_by_name(vehicle3d_fmu, tmp_path):
     def break_it(root):
         variable(root, "wheelset[2].vz").set("name", "wheelset[2].vzz")          # missing output
@@ -125,6 +127,7 @@ def test_fixture_track3d_runs_and_its_broken_rollback_is_found(tmp_path):
         "canGetAndSetFMUstate: the step after restoring a saved state failed"), problems
 
 
+@pytest.mark.slow
 def test_cli_check_role_vehicle3d(vehicle3d_fmu, capsys):
     from cosim.cli import main
 

@@ -40,6 +40,7 @@ def _summary(folder):
     return {k: v for k, v in s.items() if k not in ("wall_time_s", "real_time_factor")}
 
 
+@pytest.mark.slow
 def test_resume_after_sigterm_is_bit_identical(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO)
@@ -69,6 +70,7 @@ def test_resume_after_sigterm_is_bit_identical(tmp_path):
     assert not (b / FILE).exists()
 
 
+@pytest.mark.slow
 def test_resume_is_refused_with_the_reason(tmp_path, capsys):
     path = tmp_path / "s.toml"
     # a 2 mm dip 5 m ahead drives the force past a 110 kN limit after a few checkpoints: the

@@ -159,6 +159,7 @@ def test_a_pickle_as_an_fmu_state_in_a_valid_checkpoint_does_not_run(case, tmp_p
 
 
 @pytest.mark.parametrize("role", ["vehicle", "track", "contact", "vehicle3d", "track3d"])
+@pytest.mark.slow
 def test_every_fmu_refuses_a_pickle_given_to_its_deserialize(role, tmp_path):
     """fmi2DeSerializeFMUstate of any host: bad bytes are a clean FMI error, nothing runs."""
     from cosim.build import build_fmu
@@ -247,6 +248,7 @@ def test_an_fmu_refuses_a_well_formed_state_with_a_wrong_field(role, edit, messa
         s.deserialize(good)
 
 
+@pytest.mark.slow
 def test_a_3d_scenario_never_opens_a_checkpoint(tmp_path, capsys):
     """3D runs write no checkpoint (scenario warning); --resume is refused before any file is
     read, so a planted file of either name is never opened."""
@@ -326,6 +328,7 @@ TAMPERED = [  # (meta edit, arrays edit, the field named in the error, the rule'
 
 @pytest.mark.parametrize("meta_edit, arrays_edit, field, rule", TAMPERED,
                          ids=[f"{t[2]}-{i}" for i, t in enumerate(TAMPERED)])
+@pytest.mark.slow
 def test_each_tampered_field_is_refused_naming_it(case, capsys, meta_edit, arrays_edit, field,
                                                   rule):
     scenario, folder, ckpt = case
@@ -386,6 +389,7 @@ def test_a_full_disk_while_writing_keeps_the_previous_checkpoint(tmp_path, monke
 
 # ------------------------------------------------------------------ resume is exact
 @pytest.mark.parametrize("scheme", ["lagged", "gauss-seidel", "iterative", "exact"])
+@pytest.mark.slow
 def test_resume_is_bit_identical_for_every_scheme(scheme, tmp_path):
     """The kept checkpoint (the last periodic one, mid-run) resumed into the finished run's
     folder rewrites its results byte for byte: predictor, iteration counts and ringing state

@@ -12,6 +12,7 @@ import zipfile
 from pathlib import Path
 
 from cosim.build import FMUSource
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +55,7 @@ def test_wheel_package_data_matches_the_c_files():
     assert any(fnmatch.fnmatch("contact3d_kernel.c", pat) for pat in data["cosim"])
 
 
+@pytest.mark.slow
 def test_track_fmu_carries_and_compiles_its_kernels(track_fmu, tmp_path):
     with zipfile.ZipFile(track_fmu) as z:
         z.extractall(tmp_path)

@@ -31,6 +31,7 @@ def _write(path, a, b, header="time [s], value"):
     return path
 
 
+@pytest.mark.slow
 def test_a_run_compared_with_itself_differs_by_nothing(run_dir, tmp_path):
     sim = load_simulated(run_dir, CH)
     meas = _write(tmp_path / "m.csv", sim["time"], sim["value"])

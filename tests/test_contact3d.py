@@ -176,6 +176,7 @@ def test_equivalent_2d_constant_of_a_single_point(cone):
     assert law.equivalent_G(76e3) == pytest.approx(h.G / np.cos(delta) ** (5 / 3), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_two_point_contact_of_the_real_profiles_shares_the_load():
     pair = WheelRailPair(s1002(), uic60())
     table = contact_table(pair, y_max=0.008, step=1e-4)

@@ -104,6 +104,7 @@ def _assert_same(a, b):
 
 @needs_c
 @pytest.mark.parametrize("name", ["S1002/UIC60", "cone"])
+@pytest.mark.slow
 def test_compiled_law_equals_the_numpy_law(tables, name):
     table = tables[name]
     law = WheelRailContact(table, V, MU)
@@ -312,6 +313,7 @@ def test_whole_fake_run_is_the_same_compiled_and_numpy_with_and_without_reuse(ta
 
 
 @needs_c
+@pytest.mark.slow
 def test_whole_3d_run_through_the_fmus_is_the_same_on_both_paths(tmp_path):
     """The default scenario in 3D (S1002/UIC60, 350 km/h) over 1.5 m: the master's compiled
     law against its numpy law (the FMUs the same): Q, Y within 1e-2 N (the Newton tolerance
@@ -332,6 +334,7 @@ def test_whole_3d_run_through_the_fmus_is_the_same_on_both_paths(tmp_path):
         assert len(value) > 100
 
 
+@pytest.mark.slow
 def test_numpy_fallback_when_kernels_are_off(tables):
     """TTI_KERNELS=numpy: no kernel, the numpy law answers (compared with this process's law)."""
     code = ("import numpy as np, pickle, sys\n"

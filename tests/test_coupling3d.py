@@ -64,6 +64,7 @@ def _limits():
     return Limits(2e6, 0.05)
 
 
+@pytest.mark.slow
 def test_wheel_forces_converge_at_second_order_under_dt_halving(table):
     irr = harmonic(0.4e-3, 0.2e-3, 1.0e-3)
     T = 0.04

@@ -6,6 +6,7 @@ import numpy as np
 
 from cosim.master import prepare, run_scenario
 from cosim.reference import Monolithic
+import pytest
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
 
@@ -44,6 +45,7 @@ def test_tensionless_track_falls_back_to_iterative(tmp_path):
     assert any("running the iterative scheme" in w for w in plan.warnings)
 
 
+@pytest.mark.slow
 def test_both_schemes_agree_on_a_rough_ballast_track():
     """The exact and the iterative scheme give the same forces to the iterative tolerance
     (1e-5 of the static load, ~0.6 N on the CRH2 car)."""

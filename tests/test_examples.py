@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.master import prepare, run_scenario
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -25,6 +26,7 @@ def _has_3d_fmus() -> bool:
     return "vehicle3d" in SOURCE_DIRS and "track3d" in SOURCE_DIRS
 
 
+@pytest.mark.slow
 def test_examples_are_valid():
     for path in EXAMPLES.glob("*.toml"):
         if path.name.startswith("3d_") and not _has_3d_fmus():  # until the 3D FMUs are merged
@@ -33,6 +35,7 @@ def test_examples_are_valid():
             prepare(path)  # raises with every problem listed if an example rots
 
 
+@pytest.mark.slow
 def test_wheel_flat(tmp_path):
     plan, out = run("wheel_flat.toml", tmp_path)
     r = out.recorder
@@ -54,6 +57,7 @@ def test_wheel_flat(tmp_path):
     assert np.max(np.abs(F4 / P - 1)) < 0.05
 
 
+@pytest.mark.slow
 def test_ballast_dip(tmp_path):
     _, out = run("ballast_dip.toml", tmp_path, train={"x_start": 45.0},
                  simulation={"distance": 20.0})
@@ -67,6 +71,7 @@ def test_ballast_dip(tmp_path):
     assert np.max(r.channel("monitor[1].slab.z")) > 0.1 * np.max(r.channel("monitor[1].rail.z"))
 
 
+@pytest.mark.slow
 def test_three_car_train(tmp_path):
     _, out = run("three_car_train.toml", tmp_path, simulation={"distance": 10.0})
     s = out.summary
@@ -79,6 +84,7 @@ def test_three_car_train(tmp_path):
     assert s["min_force_N"] > 0
 
 
+@pytest.mark.slow
 def test_compare_schemes(capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["compare_schemes.py"])
     runpy.run_path(str(EXAMPLES / "compare_schemes.py"), run_name="__main__")
@@ -91,6 +97,7 @@ def test_compare_schemes(capsys, monkeypatch):
     assert float(lines["gauss-seidel"][2]) > 10 * float(lines["iterative"][2])
 
 
+@pytest.mark.slow
 def test_study_script(capsys, monkeypatch, tmp_path):
     """examples/study.py: three speeds through cosim.run; the dip's impact grows with speed."""
     monkeypatch.chdir(tmp_path)
@@ -124,6 +131,7 @@ def _zones(out, plan):
     return x3, F3, P, tr["x"]
 
 
+@pytest.mark.slow
 def test_bridge_subgrade_transition(tmp_path):
     """The study's case (CRH3 at 350 km/h, double-block track, subgrade -> 25 m transition ->
     bridge, 80 mm settlement difference), at dt = 2e-4 s to halve its cost (the vehicle's explicit
@@ -182,6 +190,7 @@ def test_bridge_subgrade_transition(tmp_path):
     assert np.ptp(szz) > 0.5e3  # the car passing over the monitor
 
 
+@pytest.mark.slow
 def test_bridge(tmp_path):
     _, out = run("bridge.toml", tmp_path, simulation={"distance": 60.0})
     r = out.recorder
@@ -194,6 +203,7 @@ def test_bridge(tmp_path):
     assert s["completed"] and len(s["wheels"]) == 12
 
 
+@pytest.mark.slow
 def test_ride_comfort(capsys):
     """examples/ride_comfort.toml in full (51 500 steps, ~30 s CPU alone; the cost of this file's
     transition case): the only example long enough for every comfort index of the summary."""
@@ -227,6 +237,7 @@ def test_ride_comfort(capsys):
     assert "(ISO 2631-1)" in printed
 
 
+@pytest.mark.slow
 def test_field_comparison(tmp_path):
     """examples/field_comparison.toml shortened to the first bogie passing monitors moved to
     x = 45 m (the full run, 84 000 steps of 1e-5 s, is quoted in docs/validation.md): the
@@ -248,6 +259,7 @@ def test_field_comparison(tmp_path):
     assert (tmp_path / "field_comparison.toml" / "third_octave.csv").is_file()
 
 
+@pytest.mark.slow
 def test_3d_harmonic(tmp_path):
     """examples/3d_harmonic.toml, the first 3 m of the run (its full run is in docs/3d.md): the 3D
     summary gives every wheel its Q, Y and Y/Q, and the static wheel load is CRH3's."""

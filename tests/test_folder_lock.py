@@ -37,6 +37,7 @@ def _plant(folder, **owner):
                                            "what": "cosim run old.toml", **owner}))
 
 
+@pytest.mark.slow
 def test_a_second_run_into_a_folder_in_use_is_refused_and_the_first_is_intact(tmp_path, capsys):
     path = tmp_path / "long.toml"
     path.write_text(LONG)

@@ -111,6 +111,7 @@ def clean(fn, *a, **kw):
 
 @budget(250)
 @given(scenario_tables())
+@pytest.mark.slow
 def test_scenario_values_never_raise_anything_but_clean_errors(raw):
     sc = clean(check_scenario, raw)
     problems: list[str] = []
@@ -122,6 +123,7 @@ def test_scenario_values_never_raise_anything_but_clean_errors(raw):
 
 @budget(250)
 @given(irregularity_tables(), st.sampled_from([None, 0.43]), st.sampled_from([None, 8]))
+@pytest.mark.slow
 def test_irregularity_and_contact_tables(spec, radius, n_wheels):
     problems: list[str] = []
     s = irregularity_from_spec(spec, problems, track_range=(0.0, 200.0), wheel_radius=radius,
@@ -157,6 +159,7 @@ def csv_texts(draw):
 
 @budget(200)
 @given(csv_texts(), st.binary(max_size=64), st.sampled_from([1.0, 1e-3]), st.booleans())
+@pytest.mark.slow
 def test_measured_csv_files(tmp_path_factory, text, junk, scale, binary):
     d = tmp_path_factory.mktemp("csv")
     p = d / "m.csv"
@@ -227,6 +230,7 @@ def rebuilt(original: bytes, drop: set, extra: list, md_edit) -> bytes:
 
 @budget(120)
 @given(st.data())
+@pytest.mark.slow
 def test_fmu_archives(fixture_fmu, tmp_path_factory, data):
     from cosim.check import check_fmu
     from cosim.fmufile import open_fmu
@@ -260,6 +264,7 @@ PLAN_KEYS = [(s, k.name) for s in ("simulation", "train", "track", "output")
 
 @budget(25)
 @given(st.lists(st.tuples(st.sampled_from(PLAN_KEYS), values), min_size=1, max_size=2))
+@pytest.mark.slow
 def test_plans_with_hostile_values(changes):
     """Through the FMU stages (vehicle probe, track initialization, contract, sizes): a plan
     or a ScenarioError, nothing else (a short run keeps the probes cheap)."""
@@ -368,6 +373,7 @@ def structure_dir(tmp_path_factory):
 
 @budget(300)
 @given(structure_scenarios())
+@pytest.mark.slow
 def test_sections_settlement_and_3d_keys_never_raise_anything_but_clean_errors(structure_dir, raw):
     """Schema stage and the master's layout text (it reads the settlement CSV: a FIFO or
     /dev/zero must be refused, not read): a Scenario or a clean error, nothing else."""
@@ -385,6 +391,7 @@ def test_sections_settlement_and_3d_keys_never_raise_anything_but_clean_errors(s
 
 @budget(12)
 @given(structure_scenarios())
+@pytest.mark.slow
 def test_plans_of_sections_and_3d_scenarios(structure_dir, raw):
     """Through the FMU stages (the track FMU's layout checks, the 3D contact table and probes):
     a plan or a ScenarioError. A few cases: each probe instantiates FMUs."""
@@ -441,6 +448,7 @@ def sweep_files(draw):
 
 @budget(200)
 @given(sweep_files())
+@pytest.mark.slow
 def test_sweep_files_never_raise_anything_but_clean_errors(tmp_path_factory, text):
     """load_sweep reads, checks and counts (the bound before anything is planned): a hostile
     file is a ScenarioError, never another exception, never a hang (no case is planned here)."""

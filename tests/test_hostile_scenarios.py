@@ -116,6 +116,7 @@ def folder(tmp_path):
 
 
 @pytest.mark.parametrize("text, fragment", PLAN_CASES, ids=[c[1][:40] for c in PLAN_CASES])
+@pytest.mark.slow
 def test_plan_problems_name_key_value_and_rule(folder, text, fragment):
     assert_problem(prepare, folder, text, fragment)
 
@@ -308,6 +309,7 @@ def test_issue23_scenario_problems(tmp_path, text, fragment):
         assert_problem(load_scenario, tmp_path, text, fragment)
 
 
+@pytest.mark.slow
 def test_3d_cone_without_conicity_is_a_scenario_problem_through_the_plan(tmp_path):
     """Through the whole 3D plan (contact table, FMU probes): the schema's problem arrives, no
     TypeError from the profile (the stand-in conicity lets the plan run on)."""

@@ -121,6 +121,7 @@ def test_kernels_off_by_environment_runs_numpy_without_a_warning(tmp_path):
     assert off == "True" and abs(float(z) - m.rail_response([10.0])[0][0]) <= 1e-12 * float(z)
 
 
+@pytest.mark.slow
 def test_co_simulation_with_and_without_kernels_agrees_to_round_off(tmp_path):
     """The default scenario (exact scheme, 3 m) through the FMUs: compiled kernels in this
     process, TTI_KERNELS=numpy in another; wheel forces to 1e-6 N of ~80 kN (round-off, 1e-8 N

@@ -76,6 +76,7 @@ def test_static_start_is_equilibrium(scenario, tmp_path):
     assert P.sum() == pytest.approx(m * float(start["gravity"]) / 2, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_smooth_track_force_varies_only_at_support_passing(scenario, tmp_path):
     """On a smooth, discretely supported track the wheel sees the fastener spacing: the force
     varies periodically at V/spacing and nowhere else; the variation grows with speed."""
@@ -113,6 +114,7 @@ def observed_rate(errors: list[float]) -> float:
     return float(np.mean(np.log2(np.array(errors[:-1]) / np.array(errors[1:]))))
 
 
+@pytest.mark.slow
 def test_explicit_schemes_converge_at_their_order(scenario, tmp_path):
     """Coupling error against the monolithic reference at the same dt: lagged O(dt), Gauss-Seidel
     (linear-track predictor) O(dt^2). Steps within their stability limit (~3e-5 s here: both are
@@ -148,6 +150,7 @@ seed = 1
     assert abs(peaks[0] - peaks[1]) / peaks[1] < 0.01, peaks
 
 
+@pytest.mark.slow
 def test_divergence_stops_with_names_and_keeps_results(scenario, tmp_path, capsys):
     """Lagged coupling at a large step on a rough track rings up; a tight force limit makes that a
     divergence: stopped, named, results written, non-zero exit."""
@@ -174,6 +177,7 @@ seed = 3
     assert np.nanmax(rows[:, 1:5]) > 90000.0  # the offending value itself is recorded
 
 
+@pytest.mark.slow
 def test_results_files(scenario, tmp_path):
     import h5py
 
@@ -290,6 +294,7 @@ def test_validate_checks_fmu_parameters_by_name_and_value(scenario):
         assert fragment in text, text
 
 
+@pytest.mark.slow
 def test_more_monitors_than_the_default_build(scenario, tmp_path):
     """Nine monitor points: the master builds a track variant with enough monitor slots."""
     path = scenario(WELD.replace("end_time = 0.03", "end_time = 0.002")

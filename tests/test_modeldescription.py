@@ -166,6 +166,7 @@ def _require_source(name: str) -> None:
         pytest.skip(f"fmus/{name}/tti_{name}_fmu.py does not exist yet")
 
 
+@pytest.mark.slow
 def test_track_fmu_validates(request):
     _require_source("track")
     assert validate_fmu(str(request.getfixturevalue("track_fmu"))) == []
@@ -185,6 +186,7 @@ def _doc_example(marker: str) -> str:
 
 
 @pytest.mark.parametrize("name, marker", [("track", "TtiTrack.fmu"), ("vehicle", "TtiVehicle.fmu")])
+@pytest.mark.slow
 def test_fmpy_examples_in_the_docs_run(request, name, marker):
     _require_source(name)
     fmu = request.getfixturevalue(f"{name}_fmu")

@@ -289,6 +289,7 @@ def test_bridge_girder_bearings_carry_the_load():
     assert mid["girder.z"][0] == mid["bridge.z"][0] > 0
 
 
+@pytest.mark.slow
 def test_continuum_layers_are_top_surfaces_and_their_tractions():
     """Default continuum stack: slab = the top of the track bed, base = the top of the support
     layer, subgrade = the top of the surface layer (the subgrade surface); F = -sigma_zz x width

@@ -135,6 +135,7 @@ def runs(tmp_path_factory):
     return results
 
 
+@pytest.mark.slow
 def test_export_writes_the_system_structure(runs):
     r = runs[DTS[0]]
     root = ET.parse(r["structure"]).getroot()
@@ -198,6 +199,7 @@ def test_libcosim_agrees_with_cosim_run_to_its_coupling_error(runs):
     assert fine["lagged"] < 2 * fine["lagged_coupling"], errors
 
 
+@pytest.mark.slow
 def test_a_train_of_two_cars_uses_one_contact_fmu_and_four_track_slots_per_car(tmp_path):
     scenario = tmp_path / "two.toml"
     scenario.write_text(CASE.format(dt=1.25e-5).replace("x_start = 97.0", "cars = 2\nx_start = 110.0")
@@ -251,6 +253,7 @@ def test_cli_export(tmp_path, capsys):
     assert "wheel defects" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_export_of_an_unstable_step_writes_the_stable_one_and_libcosim_stays_physical(
         tmp_path, capsys):
     """The README's route with the project's usual dt = 1e-4 s (which rings in libcosim to

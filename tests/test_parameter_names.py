@@ -23,6 +23,7 @@ def test_a_calculated_parameter_is_refused_by_name():
                in p for p in problems), problems
 
 
+@pytest.mark.slow
 def test_3d_run_takes_the_2d_vehicle_names_as_the_3d_ones():
     plan = prepare(None, {"simulation": {**SHORT, "model": "3d"},
                           "train": {"parameters": {"primary.stiffness": 1.2e6, "wheel_radius": 0.45}}})

@@ -3,12 +3,14 @@ the numbers behind them are tested in test_indices / test_irregularity_psd)."""
 from __future__ import annotations
 
 import cosim
+import pytest
 
 CASE = {"simulation": {"distance": 1.0}, "train": {"x_start": 40.0, "speed": 60.0},
         "track": {"length": 70.0, "monitors": [41.0]},
         "irregularity": {"random": [{"spectrum": "german-low", "wavelength": [1.0, 30.0], "seed": 2}]}}
 
 
+@pytest.mark.slow
 def test_a_run_writes_every_plot(tmp_path):
     r = cosim.run(CASE, out_dir=tmp_path, progress=False)
     names = {p.name for p in r.files if p.suffix == ".png"}
@@ -19,6 +21,7 @@ def test_a_run_writes_every_plot(tmp_path):
     assert all((tmp_path / "plots" / n).stat().st_size > 10_000 for n in names)
 
 
+@pytest.mark.slow
 def test_a_smooth_track_gets_no_irregularity_plot_and_every_axis_has_its_unit(tmp_path, monkeypatch):
     """No irregularity: no flat-zero irregularity figure. Every axis of every figure names its
     unit in brackets ([1] for a dimensionless one)."""
@@ -45,6 +48,7 @@ def test_a_smooth_track_gets_no_irregularity_plot_and_every_axis_has_its_unit(tm
         assert {a for a, lab in axes if lab} == {"x", "y"}, (name, axes)
 
 
+@pytest.mark.slow
 def test_layer_monitors_alone_are_plotted(tmp_path):
     """Monitors at the base and subgrade only (no rail/slab quantity): their own panels, no crash."""
     case = {**CASE, "track": {"length": 70.0, "monitors": [{"x": 41.0, "layer": "base"},

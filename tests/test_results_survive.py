@@ -121,6 +121,7 @@ def _run_and_signal(tmp_path, signals):
     ([signal.SIGTERM], "terminated"),
     ([signal.SIGINT, signal.SIGINT], "interrupted"),  # the second Ctrl-C cuts nothing short
 ])
+@pytest.mark.slow
 def test_a_signal_stops_the_run_and_keeps_readable_results(tmp_path, signals, reason):
     import h5py
 

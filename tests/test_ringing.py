@@ -62,6 +62,7 @@ def test_contact_chatter_stops_the_run_a_flat_bounce_does_not():
     assert det.peak["max_contact_losses_per_10ms"] == 1
 
 
+@pytest.mark.slow
 def test_the_lagged_scheme_past_its_limit_is_stopped_not_completed(tmp_path):
     """Slab track, 350 km/h, 0.3 mm weld, dt = 1e-4 s: the lagged scheme rings between 0 and
     ~490 kN with loss of contact ~1 kHz (finite, below max_force); the iterative scheme on the

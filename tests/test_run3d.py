@@ -54,6 +54,7 @@ def _system3d():
     return System3D([car], Track3D(FakeTrackSlave(FakeTrack3D(4), DT), 4))
 
 
+@pytest.mark.slow
 def test_contract_names_carry_the_same_numbers_as_the_direct_fakes(law):
     direct = _run(FakeSystem3D(FakeVehicle3D(4, V=V), FakeTrack3D(4), DT), law, 150)
     named = _run(_system3d(), law, 150)
@@ -62,6 +63,7 @@ def test_contract_names_carry_the_same_numbers_as_the_direct_fakes(law):
     assert np.ptp(direct) > 500  # the irregularity loads the wheels
 
 
+@pytest.mark.slow
 def test_recorder_summary_and_plots(law, tmp_path):
     from cosim.plots3d import PLOTS_3D, write_plots3d
     from cosim.summary3d import summarize3d
@@ -203,6 +205,7 @@ def _has_3d_fmus() -> bool:
 
 
 @pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+@pytest.mark.slow
 def test_example_3d_random_gives_the_3d_summary_and_plots(tmp_path):
     from pathlib import Path
 
@@ -241,6 +244,7 @@ CONE = {"wheel": "cone", "conicity": 0.025, "rail": "arc", "crown_radius": 0.3,
 
 
 @pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+@pytest.mark.slow
 def test_3d_run_reduces_to_the_2d_run_with_the_same_vertical_irregularity_on_both_rails(tmp_path):
     """The issue's reduction test through the FMUs: the default scenario (random vertical
     profile + weld at 350 km/h), in 3D with 1:40 cones on R300 arc rails canted 1:40 (one
@@ -270,6 +274,7 @@ def test_3d_run_reduces_to_the_2d_run_with_the_same_vertical_irregularity_on_bot
 
 
 @pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+@pytest.mark.slow
 def test_flange_climb_stops_the_run_and_keeps_the_results(tmp_path):
     from cosim.master import prepare, run_scenario
 
@@ -306,6 +311,7 @@ def test_a_lateral_parameter_given_twice_is_checked_as_it_is_run():
 
 
 @pytest.mark.skipif(not _has_3d_fmus(), reason="the vehicle3d and track3d FMUs are not merged yet")
+@pytest.mark.slow
 def test_2d_study_with_crh2_and_contact_G_gives_the_2d_wheel_forces_in_3d(tmp_path):
     """Issue 17, item 2: a 2D study (the CRH2 car, its primary stiffness under the 2D name,
     [contact] G, the default random profile + weld) run with simulation.model = "3d" and the

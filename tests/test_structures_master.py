@@ -86,6 +86,7 @@ def test_single_preset_keys_with_sections_are_refused(tmp_path):
     assert "track.length = 100.0: must equal the end of the last section (120 m)" in text
 
 
+@pytest.mark.slow
 def test_run_over_sections_with_settlement_from_a_csv(tmp_path):
     """Slab then ballast, self-weight, a 10 mm settlement ramp from a CSV under the ballast:
     the train starts on the deformed rail (static start), the t = 0 snapshot shows the rail

@@ -11,8 +11,10 @@ from cosim.master3d import Plan3D
 from cosim.scenario import check_scenario
 from cosim.summary3d import summarize3d
 from cosim.system3d import Recorder3D
+import pytest
 
 
+@pytest.mark.slow
 def test_filtered_wheel_loads_are_summarized_over_the_train(law, tmp_path):  # noqa: F811
     system, n = _system3d(), 300
     rec = Recorder3D(system, n + 1)

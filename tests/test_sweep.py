@@ -53,6 +53,7 @@ def _json(summary):
     return json.loads(json.dumps(summary, default=_json_default))
 
 
+@pytest.mark.slow
 def test_sweep_on_two_workers_equals_the_runs_one_by_one(study, tmp_path):
     path = study('samples = 3\nseed = 5\n[vary]\n"train.speed" = [60.0, 80.0]\n')
     rows = run_sweep(load_sweep(path), tmp_path / "out", workers=2, progress=False)
@@ -78,6 +79,7 @@ def test_sweep_on_two_workers_equals_the_runs_one_by_one(study, tmp_path):
     assert {"max_force_N_vs_train.speed.png", "max_force_N_distribution.png"} <= plots
 
 
+@pytest.mark.slow
 def test_a_failing_case_leaves_the_others_and_a_rerun_skips_them(study, tmp_path):
     # zip: case c001 runs with a force limit below the static load, so it diverges at t = 0
     path = study('mode = "zip"\ntimeseries = true\n[vary]\n"train.speed" = [60.0, 60.0, 70.0]\n'
@@ -134,6 +136,7 @@ def _log():
     return lines, lines.append
 
 
+@pytest.mark.slow
 def test_a_rerun_reuses_only_cases_of_the_same_scenario(study, tmp_path):
     out = tmp_path / "out"
     path = study('samples = 2\n[set]\n"train.speed" = 60.0\n')
@@ -163,6 +166,7 @@ def test_a_rerun_reuses_only_cases_of_the_same_scenario(study, tmp_path):
     assert all(r["run"].startswith(f"ran: {why}") for r in rows)
 
 
+@pytest.mark.slow
 def test_a_planted_case_json_is_not_trusted(study, tmp_path):
     out = tmp_path / "out"
     path = study("")  # one case: the base scenario
@@ -237,6 +241,7 @@ def test_the_cases_share_one_evaluation_window_by_default(study, tmp_path):
     assert given.evaluate is None and given.notes == []
 
 
+@pytest.mark.slow
 def test_the_shared_window_is_what_the_runs_evaluate(study, tmp_path):
     path = study('mode = "zip"\n[vary]\n"train.speed" = [60.0, 80.0]\n'
                  '[set]\n"simulation.distance" = 8.5\n')
@@ -374,6 +379,7 @@ def _listener(reply: bytes | None):
     (None, "a listener accepted but sent no Dask handshake within 1 s"),
     (b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n", "the listener answered b'HTTP/1.1 400"),
 ])
+@pytest.mark.slow
 def test_a_listener_that_is_not_dask_is_a_clear_error_within_the_timeout(reply, why):
     address, stop = _listener(reply)
     try:
@@ -387,6 +393,7 @@ def test_a_listener_that_is_not_dask_is_a_clear_error_within_the_timeout(reply, 
     assert f"no Dask scheduler at {address} ({why}" in str(e.value)
 
 
+@pytest.mark.slow
 def test_a_listener_that_trickles_bytes_is_given_up_after_the_timeout():
     """Each byte within the per-recv timeout, never a whole frame: the probe read on for
     60000 x 0.2 s; the timeout now covers the whole handshake."""

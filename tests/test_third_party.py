@@ -34,6 +34,7 @@ length = 100.0
 """
 
 
+@pytest.mark.slow
 def test_c_vehicle_runs_through_the_map(c_vehicle, tmp_path):
     path = tmp_path / "third_party.toml"
     path.write_text(scenario_text(c_vehicle))

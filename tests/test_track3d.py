@@ -154,6 +154,7 @@ def test_ballast_sleeper_is_a_lateral_spring_in_series():
     assert y - lat.rail.head_height * roll == pytest.approx(P * beta / (2 * k), rel=2e-5)
 
 
+@pytest.mark.slow
 def test_moving_lateral_load_converges_at_second_order_in_dt():
     """A lateral force and an off-centre wheel load at 80 m/s for 0.02 s from the moving static
     field (no start transient), y under the load at the end, against dt/64: Newmark's average
@@ -362,6 +363,7 @@ def run(s, n0, n1):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_model_description_has_the_contract_variables(md, fmu3d):
     from fmpy.validation import validate_fmu
 

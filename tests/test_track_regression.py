@@ -64,6 +64,7 @@ def test_preset_reproduces_the_previous_module(name):
     ("three_car", "examples/three_car_train.toml", {"distance": 3.0}),
     ("lagged", None, {"distance": 2.0, "scheme": "lagged", "dt": 2e-5}),
 ])
+@pytest.mark.slow
 def test_scenarios_reproduce_the_previous_module(name, path, overrides):
     """Through the FMUs and the master: wheel forces and the rail under wheel 1. The iterative
     scheme runs with a tight tolerance (1e-11 of the static load) so that the comparison

@@ -103,6 +103,7 @@ def wrench_history(car, X0, n, seed):
 
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_contract_variables_validate_and_check(vehicle3d_fmu, unpacked):
     from cosim.check import check_fmu
     from cosim.interface import VEHICLE_3D
@@ -245,6 +246,7 @@ def run_on_springs(car, model, kv, kl, shape, dt, steps, project):
 
 
 @pytest.mark.parametrize("mode", ["carbody lower sway", "carbody yaw"])
+@pytest.mark.slow
 def test_free_oscillation_of_a_lateral_mode_against_the_eigen_analysis(cars, mode):
     """The undamped car (dampers 0, at rest) on linear contact springs, the springs' forces
     computed from the FMU's outputs each step and sent back as the wrench (the master's role):
@@ -422,6 +424,7 @@ def test_unstable_step_refused_naming_the_limit_and_the_stiffnesses(cars):
 
 
 @pytest.mark.parametrize("mode", ["carbody lower sway", "carbody yaw"])
+@pytest.mark.slow
 def test_free_decay_of_a_lateral_mode_against_the_eigen_analysis(cars, mode):
     """The car as published (its dampers) at 50 m/s (the wheelsets' gyroscopic coupling on) on
     linear contact springs, the springs' forces sent back as the wrench each step: after a pulse

@@ -216,6 +216,7 @@ def test_bogie_frequencies_between_carbody_and_wheelsets():
     np.testing.assert_allclose(f, np.sort([bounce, pitch, yaw, *sway]), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_car_on_held_wheelsets_frequencies_from_the_independent_stiffness():
     """The coupled 15-DOF body system (wheelsets held): eigenfrequencies of the model's K
     against those of the finite-rotation K of the first test, on the same masses."""

@@ -69,6 +69,7 @@ hdf5 = false
     return path
 
 
+@pytest.mark.slow
 def test_a_two_wheelset_car_runs_in_3d(two_wheelset_fmu, tmp_path):
     plan = prepare(_scenario(tmp_path, two_wheelset_fmu, 2))
     assert plan.n_wheelsets == 4  # 2 cars x train.wheels

@@ -49,6 +49,7 @@ def _peak_error(a, b, names, name):
 
 
 @pytest.mark.parametrize("case", ["uniform", "structured"])
+@pytest.mark.slow
 def test_window_gives_the_whole_line(case, tmp_path):
     """A 105 m window (the shortest for one car with the default 40 m margin is 101.9 m, so it
     moves every ~4 m once the front wheel is 40 m from its front end: five moves in the 50 m run) against the whole 200 m line. Measured (of the peak):
@@ -155,6 +156,7 @@ def test_window_size_does_not_grow_with_the_line():
     assert sizes[0] == sizes[1] < m.n_dof / 10
 
 
+@pytest.mark.slow
 def test_long_train_example_runs():
     """examples/long_train.toml (8 cars, 32 wheels, 10 km, 300 m window), 2 m of it: every wheel
     carries its static load on average (each within 15 %, measured up to 10 %: 2 m is short

@@ -21,8 +21,8 @@ which is what the track's static solve in libcosim then sees). The libcosim run 
 same equilibrium as `cosim run`.
 
 The rail irregularity is tabulated into `irregularity.csv` (every `dx` along the wheels'
-path, linear in between) and read by the contact FMUs. Wheel defects (flats, out-of-round)
-depend on each wheel's rolled distance and are not supported; neither are other contact laws,
+path, linear in between) and read by the contact FMUs. Wheel defects (flats, out-of-round, wheel
+roughness) depend on each wheel's rolled distance and are not supported; neither are other contact laws,
 third-party vehicles or the run-in start. Each is refused with a CosimError.
 
 Timing in libcosim's fixed-step algorithm (a Jacobi exchange): every FMU steps t_n -> t_n+1
@@ -123,8 +123,8 @@ def _refuse_unsupported(plan) -> None:
         kinds = sorted({type(d).__name__ for ds in wheel_terms.values() for d in ds})
         problems.append(f"irregularity: wheel defects ({', '.join(kinds)} on wheel(s) "
                         f"{', '.join(map(str, sorted(wheel_terms)))}) are not supported: the contact "
-                        "FMU knows the rail irregularity only (remove [[irregularity.wheel_flat]] / "
-                        "[[irregularity.out_of_round]])")
+                        "FMU knows the rail irregularity only (remove [[irregularity.wheel_flat]], "
+                        "[[irregularity.out_of_round]] and [[irregularity.wheel_roughness]])")
     if not isinstance(plan.contact, HertzContact):
         problems.append(f"contact.law: only 'hertz' is supported by the contact FMU "
                         f"(the scenario uses {plan.contact!r})")

@@ -141,12 +141,8 @@ class Checkpointer:
         if predicted:
             arrays["scheme.Cr"] = np.array(self.scheme.pred.Cr, dtype=np.float64)
             arrays["scheme.free_hist"] = np.array(self.scheme.pred.free_hist, dtype=np.float64)
-        r = self.ringing
-        arrays.update({"ringing.sum": r._sum.astype(np.float64),
-                       "ringing.abs": r._abs.astype(np.float64),
-                       "ringing.losses": r._losses.astype(np.int64),
-                       "ringing.over": r._over.astype(np.int64),
-                       "ringing.in_contact": np.asarray(r._in_contact, dtype=bool)})
+        ringing_arrays, ringing_counters = self.ringing.state()
+        arrays.update({f"ringing.{k}": v for k, v in ringing_arrays.items()})
         for i, s in enumerate(slaves):
             blob = s.serialize()
             if not blob:
@@ -156,7 +152,7 @@ class Checkpointer:
         meta = {"format": FORMAT, "identity": identity(self.plan), "step": n,
                 "n_steps": self.plan.n_steps, "wall_time_s": wall, "static": bool(now.static),
                 "scheme": {"name": self.scheme.name, "predicted": predicted},
-                "ringing": {"k": int(r._k), "j": int(r._j), "peak": dict(r.peak)},
+                "ringing": ringing_counters,
                 "fmus": [s.name for s in slaves]}
         arrays["meta"] = np.frombuffer(_canonical(meta).encode("utf-8"), dtype=np.uint8)
         arrays["sha256"] = np.frombuffer(content_hash(arrays).encode("ascii"), dtype=np.uint8)
@@ -448,10 +444,6 @@ def restore(state: dict, io, recorder, scheme, ringing) -> tuple[int, object, fl
     if meta["scheme"]["predicted"]:
         scheme.pred = _LinearTrackPredictor(arrays["scheme.Cr"].copy())
         scheme.pred.free_hist = [h.copy() for h in arrays["scheme.free_hist"]]
-    r = meta["ringing"]
-    ringing._sum, ringing._abs = arrays["ringing.sum"].copy(), arrays["ringing.abs"].copy()
-    ringing._losses = arrays["ringing.losses"].astype(int)
-    ringing._over = arrays["ringing.over"].astype(int)
-    ringing._in_contact = arrays["ringing.in_contact"].copy()
-    ringing._k, ringing._j, ringing.peak = r["k"], r["j"], dict(r["peak"])
+    ringing.set_state({k: arrays[f"ringing.{k}"] for k in ("sum", "abs", "losses", "over",
+                                                           "in_contact")}, meta["ringing"])
     return meta["step"], now, float(meta["wall_time_s"])

@@ -113,6 +113,21 @@ class RingingDetector:
                          "scheme rings: use a smaller dt or the iterative scheme",
                          reason="unstable-coupling")
 
+    def state(self) -> tuple[dict[str, np.ndarray], dict]:
+        """What a checkpoint keeps of the detector: its arrays (window sums, loss counts, the
+        contact flags of the last step) and its counters and peaks (plain JSON values)."""
+        arrays = {"sum": self._sum.astype(np.float64), "abs": self._abs.astype(np.float64),
+                  "losses": self._losses.astype(np.int64), "over": self._over.astype(np.int64),
+                  "in_contact": np.asarray(self._in_contact, dtype=bool)}
+        return arrays, {"k": int(self._k), "j": int(self._j), "peak": dict(self.peak)}
+
+    def set_state(self, arrays: dict[str, np.ndarray], counters: dict) -> None:
+        """The detector as `state()` gave it (checked by the caller: shapes, windows)."""
+        self._sum, self._abs = arrays["sum"].copy(), arrays["abs"].copy()
+        self._losses, self._over = arrays["losses"].astype(int), arrays["over"].astype(int)
+        self._in_contact = arrays["in_contact"].copy()
+        self._k, self._j, self.peak = counters["k"], counters["j"], dict(counters["peak"])
+
     def summary(self) -> dict:
         """The largest ringing measures seen, where and when, and the limits."""
         return {**self.peak, "max_ringing": self.max_ringing,

@@ -49,6 +49,11 @@ class Invalid:
         self.reason = reason
 
 
+class Deserialized(dict):
+    """A state that came in as bytes (fmi2DeSerializeFMUstate): not made by this instance, so
+    fmi2SetFMUstate checks it whole; the instance's own in-memory copies are trusted."""
+
+
 class Codec:
     """to_bytes/from_bytes for states made of data and of instances of `classes`."""
 
@@ -248,7 +253,8 @@ def hooks(*classes):
 
     def from_bytes(data):
         try:
-            return codec.from_bytes(data)
+            state = codec.from_bytes(data)
+            return Deserialized(state) if isinstance(state, dict) else state
         except StateError as err:
             return Invalid(f"fmi2DeSerializeFMUstate: {err}")
 

@@ -166,6 +166,12 @@ class VehicleFacade:
         return copy.deepcopy({k: getattr(self, k) for k in self._STATE})
 
     def _set_fmu_state(self, state):
+        if isinstance(state, dict) and not isinstance(state, tti_state.Deserialized):
+            # this instance's own copy (fmi2GetFMUstate): trusted, as rolled back every step by
+            # a host that iterates (the whole check costs ~10x a step)
+            for k, v in copy.deepcopy(state).items():
+                setattr(self, k, v)
+            return
         try:  # a deserialized state is checked whole before any of it is used
             tti_state.check_keys(state, self._STATE)
             # the car's sizes are fixed by the FMU: shapes are compared too
